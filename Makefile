@@ -1,0 +1,30 @@
+# flypar: `make run` (set up, then the main job) and `make test` (set up, then the suite).
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+OUT    ?= out
+STAMP   = $(VENV)/.installed
+
+.PHONY: run test lint bench urdf clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/flypar model --out $(OUT)
+
+test: $(STAMP)
+	$(BIN)/ruff check flypar tests bench
+	$(BIN)/python -m pytest -n 2 --durations=10
+
+lint: $(STAMP)
+	$(BIN)/ruff check flypar tests bench
+
+urdf: $(STAMP)
+	$(BIN)/flypar urdf
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache *.egg-info

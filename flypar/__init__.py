@@ -1,0 +1,36 @@
+"""flypar: model, simulate and control the flying parallel robot of Six et al. (IFAC 2017).
+
+Two quadrotors carry a passive two-link chain with the tool at its middle joint.
+The robot is a URDF loaded into Pinocchio, its tree cut at joint ② and closed by
+a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
+
+>>> import flypar
+>>> robot = flypar.load_robot()
+>>> robot.model.nv
+15
+"""
+
+from .errors import (
+    FlyparError,
+    InputError,
+    ParameterError,
+    ResourceError,
+    SingularityError,
+)
+from .model import COORDINATES, Robot, default_configuration, load_robot
+from .params import RobotParams
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "COORDINATES",
+    "FlyparError",
+    "InputError",
+    "ParameterError",
+    "ResourceError",
+    "Robot",
+    "RobotParams",
+    "SingularityError",
+    "default_configuration",
+    "load_robot",
+]

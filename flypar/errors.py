@@ -1,0 +1,41 @@
+"""The exceptions of flypar.
+
+Every error the package raises on purpose derives from :class:`FlyparError`, so
+a caller can catch them all at once, and each message names the culprit.
+"""
+
+from __future__ import annotations
+
+
+class FlyparError(Exception):
+    """Base class of every error raised by flypar on purpose."""
+
+
+class ParameterError(FlyparError, ValueError):
+    """A robot parameter is missing, unknown, of the wrong type or physically impossible.
+
+    Attributes
+    ----------
+    field : str
+        Name of the offending parameter (``"file"`` for a file-level problem).
+    value : object
+        The offending value.
+    """
+
+    def __init__(self, field: str, value: object, reason: str) -> None:
+        self.field = field
+        self.value = value
+        self.reason = reason
+        super().__init__(f"parameter {field!r} = {value!r}: {reason}")
+
+
+class ResourceError(FlyparError, FileNotFoundError):
+    """A file the package needs (the hector quadrotor of example-robot-data, a URDF) is missing."""
+
+
+class InputError(FlyparError, ValueError):
+    """An array passed to a public function has the wrong shape or holds NaN or inf."""
+
+
+class SingularityError(FlyparError, ArithmeticError):
+    """A configuration is too close to a Type-2 singularity (the two links aligned)."""

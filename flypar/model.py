@@ -1,0 +1,364 @@
+"""The robot in Pinocchio: loading, the loop constraint, and the paper's coordinates.
+
+The URDF (see :mod:`flypar.urdf`) is a forest of two trees joined to the world
+by free-flyers:
+
+* tree A, rooted at link B1: ``link1_floating`` (6) → ``joint1`` ① (1, drone 1)
+  and ``joint3`` ③ (1, half of B2);
+* tree B, rooted at drone 2: ``drone2_floating`` (6) → ``joint2`` ② (1, the other
+  half of B2).
+
+Pinocchio's velocity has 15 entries; the 6D weld between frames ``link2_cut``
+and ``link2_tip`` (:data:`flypar.urdf.CUT_FRAMES`) removes 6, leaving the 9 DoF
+of the paper's coordinates ``q9 = [x, y, z, ψ, θ, φ, q21, φ1, φ2]`` (paper §2).
+
+B1 is the root because the paper's coordinates are the pose of its frame F'
+(origin at joint ③): six of them are its free-flyer's configuration, two more
+are joint angles of the same tree, and only drone 2's free-flyer (the far side
+of the cut) has to be computed, by Pinocchio's forward kinematics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .errors import ResourceError
+from .params import RobotParams, example_robot_data_share
+from .urdf import CUT_FRAMES, DEFAULT_URDF, urdf_string
+from .validation import as_vector
+
+#: Names of the nine paper coordinates, in order (m for x, y, z; rad for the rest).
+COORDINATES = ("x", "y", "z", "psi", "theta", "phi", "q21", "phi1", "phi2")
+#: Index of each paper coordinate in q9.
+X, Y, Z, PSI, THETA, PHI, Q21, PHI1, PHI2 = range(9)
+#: Planar passive-chain coordinates q_p = [y, z, φ, q21] (indices into q9).
+Q_P = (Y, Z, PHI, Q21)
+#: Attitude coordinates q_a = [ψ, θ, φ1, φ2] (indices into q9).
+Q_A = (PSI, THETA, PHI1, PHI2)
+
+
+def default_configuration() -> np.ndarray:
+    """robot.md's start pose (9,): p3 = (0, 0, 1.5) m, φ = q21 = 60°, drones level."""
+    return np.array([0.0, 0.0, 1.5, 0.0, 0.0, np.pi / 3, np.pi / 3, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class _Indices:
+    """Where each joint of the Pinocchio model sits in q (17) and v (15)."""
+
+    root_q: int
+    root_v: int
+    joint1_q: int
+    joint1_v: int
+    joint3_q: int
+    joint3_v: int
+    drone2_q: int
+    drone2_v: int
+    joint2_q: int
+    joint2_v: int
+
+
+class Robot:
+    """The flying parallel robot loaded into Pinocchio, with its loop-closure constraint.
+
+    Build it with :func:`load_robot`. ``model`` and ``data`` are Pinocchio's;
+    ``constraint_models`` holds the 6D weld that closes the chain at joint ②.
+    Methods take the paper's coordinates ``q9`` (9,) and ``v9 = dq9/dt`` (9,).
+
+    Attributes
+    ----------
+    params : RobotParams
+    model : pinocchio.Model
+        nq = 17, nv = 15.
+    data : pinocchio.Data
+        Scratch space of the methods below (not thread-safe: one Robot per thread).
+    constraint_models : pinocchio.StdVec_RigidConstraintModel
+        One ``CONTACT_6D`` weld of frame ``link2_cut`` to frame ``link2_tip``.
+    constraint_datas : pinocchio.StdVec_RigidConstraintData
+    urdf_path : pathlib.Path or None
+        The URDF file the model was read from (``None`` when built from a string).
+    """
+
+    def __init__(self, params: RobotParams, model: pin.Model, urdf_path: Path | None) -> None:
+        self.params = params
+        self.model = model
+        self.data = model.createData()
+        self.urdf_path = urdf_path
+        m = model
+        jid = {name: m.getJointId(name) for name in ("link1_floating", "joint1", "joint3")}
+        jid |= {name: m.getJointId(name) for name in ("drone2_floating", "joint2")}
+        self.joint_ids = jid
+        self.idx = _Indices(
+            root_q=m.idx_qs[jid["link1_floating"]],
+            root_v=m.idx_vs[jid["link1_floating"]],
+            joint1_q=m.idx_qs[jid["joint1"]],
+            joint1_v=m.idx_vs[jid["joint1"]],
+            joint3_q=m.idx_qs[jid["joint3"]],
+            joint3_v=m.idx_vs[jid["joint3"]],
+            drone2_q=m.idx_qs[jid["drone2_floating"]],
+            drone2_v=m.idx_vs[jid["drone2_floating"]],
+            joint2_q=m.idx_qs[jid["joint2"]],
+            joint2_v=m.idx_vs[jid["joint2"]],
+        )
+        self.frame_ids = {
+            name: m.getFrameId(name) for name in ("tool", "drone1_com", "drone2_com", *CUT_FRAMES)
+        }
+        cut_a, cut_b = (m.frames[self.frame_ids[name]] for name in CUT_FRAMES)
+        weld = pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_6D,
+            m,
+            cut_a.parentJoint,
+            cut_a.placement,
+            cut_b.parentJoint,
+            cut_b.placement,
+            pin.ReferenceFrame.LOCAL,
+        )
+        weld.name = "loop_closure_joint2"
+        self.constraint_models = pin.StdVec_RigidConstraintModel()
+        self.constraint_models.append(weld)
+        self.constraint_datas = pin.StdVec_RigidConstraintData()
+        self.constraint_datas.append(weld.createData())
+        # Columns of the velocity map S that do not depend on the configuration.
+        self._S_joints = np.zeros((3, 9))
+        self._S_joints[0, [PHI1, PHI]] = (1.0, -1.0)  # joint ① angle = φ1 − φ
+        self._S_joints[1, Q21] = 1.0  # joint ③ angle = q21
+        self._S_joints[2, [PHI2, PHI, Q21]] = (1.0, -1.0, -1.0)  # joint ② angle = φ2 − φ − q21
+
+    # -- sizes ----------------------------------------------------------------
+    @property
+    def constraint_rows(self) -> int:
+        """Number of scalar loop-closure constraints (6)."""
+        return sum(int(c.residualSize()) for c in self.constraint_models)
+
+    @property
+    def nq(self) -> int:
+        """Size of Pinocchio's configuration (17)."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Size of Pinocchio's velocity (15)."""
+        return self.model.nv
+
+    # -- coordinate maps ------------------------------------------------------
+    def to_pinocchio(
+        self, q9: ArrayLike, v9: ArrayLike | None = None
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Pinocchio's configuration (17,) — and velocity (15,) if ``v9`` is given.
+
+        The loop is closed exactly: drone 2's free-flyer is placed by forward
+        kinematics so that the two cut frames coincide.
+        """
+        q9 = as_vector(q9, 9, "q9")
+        i = self.idx
+        q = pin.neutral(self.model)
+        rotation = pin.rpy.rpyToMatrix(q9[PHI], q9[THETA], q9[PSI])  # Rz(ψ) Ry(θ) Rx(φ)
+        q[i.root_q : i.root_q + 7] = pin.SE3ToXYZQUAT(pin.SE3(rotation, q9[:3]))
+        q[[i.joint1_q, i.joint3_q, i.joint2_q]] = self._S_joints @ q9
+        # Drone 2 at the identity first: then oMf[link2_tip] is its placement in drone 2's frame.
+        pin.forwardKinematics(self.model, self.data, q)
+        cut_a, cut_b = (
+            pin.updateFramePlacement(self.model, self.data, self.frame_ids[name])
+            for name in CUT_FRAMES
+        )
+        q[i.drone2_q : i.drone2_q + 7] = pin.SE3ToXYZQUAT(cut_a * cut_b.inverse())
+        if v9 is None:
+            return q
+        v9 = as_vector(v9, 9, "v9")
+        return q, self.velocity_map(q9, q) @ v9
+
+    def from_pinocchio(
+        self, q: ArrayLike, v: ArrayLike | None = None
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """The paper's coordinates q9 (9,) — and v9 (9,) if ``v`` is given.
+
+        Read from tree A's joints alone (B1's free-flyer, ① and ③) and joint ②;
+        exact when the loop is closed.
+        """
+        q = as_vector(q, self.nq, "q")
+        i = self.idx
+        placement = pin.XYZQUATToSE3(q[i.root_q : i.root_q + 7])
+        roll, pitch, yaw = pin.rpy.matrixToRpy(placement.rotation)
+        q21 = q[i.joint3_q]
+        q9 = np.array(
+            [
+                *placement.translation,
+                yaw,
+                pitch,
+                roll,
+                q21,
+                roll + q[i.joint1_q],
+                roll + q21 + q[i.joint2_q],
+            ]
+        )
+        if v is None:
+            return q9
+        v = as_vector(v, self.nv, "v")
+        rpy_dot = (
+            pin.rpy.computeRpyJacobianInverse(np.array([roll, pitch, yaw]))
+            @ v[i.root_v + 3 : i.root_v + 6]
+        )
+        roll_dot = rpy_dot[0]
+        q21_dot = v[i.joint3_v]
+        v9 = np.array(
+            [
+                *(placement.rotation @ v[i.root_v : i.root_v + 3]),
+                rpy_dot[2],
+                rpy_dot[1],
+                roll_dot,
+                q21_dot,
+                roll_dot + v[i.joint1_v],
+                roll_dot + q21_dot + v[i.joint2_v],
+            ]
+        )
+        return q9, v9
+
+    def velocity_map(self, q9: ArrayLike, q: np.ndarray | None = None) -> np.ndarray:
+        """S (15, 9), the Jacobian of the map q9 → Pinocchio's q: ``v = S v9``.
+
+        Tree A's rows come from the roll-pitch-yaw Jacobian and the joint-angle
+        definitions; drone 2's free-flyer rows solve the weld's velocity
+        constraint ``J_cut v = J_tip v`` (both 6×15 LOCAL frame Jacobians).
+
+        ``q`` (Pinocchio's configuration of ``q9``) may be passed to save a call
+        to :meth:`to_pinocchio`.
+        """
+        q9 = as_vector(q9, 9, "q9")
+        if q is None:
+            q = self.to_pinocchio(q9)
+        i = self.idx
+        S = np.zeros((self.nv, 9))
+        rotation = pin.rpy.rpyToMatrix(q9[PHI], q9[THETA], q9[PSI])
+        S[i.root_v : i.root_v + 3, X : Z + 1] = rotation.T  # body-frame linear velocity
+        rpy_jacobian = pin.rpy.computeRpyJacobian(np.array([q9[PHI], q9[THETA], q9[PSI]]))
+        S[i.root_v + 3 : i.root_v + 6, [PHI, THETA, PSI]] = rpy_jacobian  # body-frame ω
+        S[[i.joint1_v, i.joint3_v, i.joint2_v]] = self._S_joints
+        J_cut, J_tip = self._cut_jacobians(q)
+        ff2 = slice(i.drone2_v, i.drone2_v + 6)
+        tip_joint2 = J_tip[:, [i.joint2_v]] @ S[[i.joint2_v]]
+        S[ff2] = np.linalg.solve(J_tip[:, ff2], J_cut @ S - tip_joint2)
+        return S
+
+    def _cut_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """LOCAL 6×15 Jacobians of the two cut frames at Pinocchio configuration ``q``."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        return tuple(
+            pin.getFrameJacobian(
+                self.model, self.data, self.frame_ids[name], pin.ReferenceFrame.LOCAL
+            )
+            for name in CUT_FRAMES
+        )
+
+    def constraint_residual(self, q: ArrayLike) -> float:
+        """Loop-closure error at Pinocchio's ``q``: max |log6(cut_a⁻¹ cut_b)| (m, rad)."""
+        q = as_vector(q, self.nq, "q")
+        pin.forwardKinematics(self.model, self.data, q)
+        cut_a, cut_b = (
+            pin.updateFramePlacement(self.model, self.data, self.frame_ids[name])
+            for name in CUT_FRAMES
+        )
+        return float(np.max(np.abs(pin.log6(cut_a.actInv(cut_b)).vector)))
+
+    # -- kinematics (paper §2), see flypar.kinematics ------------------------
+    def joint_positions(self, q9: ArrayLike) -> dict[str, np.ndarray]:
+        """World positions (m) of joints ①, ②, ③ and the drones' CoMs: keys r1, r2, r3, G1, G2."""
+        from .kinematics import joint_positions
+
+        return joint_positions(self, q9)
+
+    def drone_jacobian(self, q9: ArrayLike) -> np.ndarray:
+        """J (12, 9) of eq. (1): v9 → the drones' body twists at G1, G2 (linear first)."""
+        from .kinematics import drone_jacobian
+
+        return drone_jacobian(self, q9)
+
+    def chain_jacobian(self, q9: ArrayLike) -> np.ndarray:
+        """J_p (4, 4) of eq. (2): dq_p/dt → planar velocities of joints ① and ②.
+
+        Eq. (2) lives in the vertical plane: off the plane it is evaluated at
+        the projection x = ψ = θ = 0.
+        """
+        from .kinematics import chain_jacobian
+
+        return chain_jacobian(self, q9)
+
+    def singularity_margin(self, q9: ArrayLike) -> float:
+        """|sin q21|: 0 at the Type-2 singularity (links aligned), 1 farthest from it."""
+        from .kinematics import singularity_margin
+
+        return singularity_margin(q9)
+
+    def check_singularity(self, q9: ArrayLike, threshold: float | None = None) -> None:
+        """Raise :class:`~flypar.errors.SingularityError` if |sin q21| < ``threshold``."""
+        from .kinematics import check_singularity
+
+        check_singularity(q9, threshold)
+
+    def summary(self) -> str:
+        """A short human-readable description of the model."""
+        p = self.params
+        m = self.model
+        lines = [
+            "flying parallel robot (Six et al., IFAC 2017)",
+            f"  URDF             {self.urdf_path or '(generated in memory)'}",
+            f"  Pinocchio        {pin.__version__}: nq = {m.nq}, nv = {m.nv}, "
+            f"{m.njoints - 1} joints, {m.nbodies - 1} bodies",
+            f"  loop constraint  6D weld {CUT_FRAMES[0]} ↔ {CUT_FRAMES[1]} "
+            f"({self.constraint_rows} rows, "
+            f"{m.nv - self.constraint_rows} DoF left)",
+            f"  total mass       {sum(i.mass for i in m.inertias):.3f} kg "
+            f"(drones {p.drone_mass} kg each)",
+            f"  links            l = {p.link_length} m, m_l = {p.link_mass} kg; "
+            f"tool m_e = {p.effector_mass} kg; d = {p.joint_offset} m",
+            f"  rotors           arm {p.arm_length} m, {p.rotor_force_min}–{p.rotor_force_max} N",
+        ]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"Robot(nq={self.nq}, nv={self.nv}, params={self.params!r})"
+
+
+def load_robot(params: RobotParams | None = None, urdf: str | Path | None = None) -> Robot:
+    """Load the robot into Pinocchio and build its loop-closure constraint.
+
+    Parameters
+    ----------
+    params : RobotParams, optional
+        Robot parameters; robot.md's defaults when ``None``. With default
+        parameters the checked-in URDF is read; otherwise a URDF is generated
+        in memory from ``params``.
+    urdf : path, optional
+        Read this URDF file instead (it must have been generated from ``params``).
+
+    Returns
+    -------
+    Robot
+    """
+    params = RobotParams() if params is None else params
+    if urdf is not None:
+        path = Path(urdf)
+        if not path.is_file():
+            raise ResourceError(f"URDF file {path} does not exist")
+        model = pin.buildModelFromUrdf(str(path))
+        return Robot(params, model, path)
+    if params == RobotParams() and DEFAULT_URDF.is_file():
+        return Robot(params, pin.buildModelFromUrdf(str(DEFAULT_URDF)), DEFAULT_URDF)
+    model = pin.buildModelFromXML(urdf_string(params))
+    return Robot(params, model, None)
+
+
+def load_visual_model(robot: Robot) -> pin.GeometryModel:
+    """The URDF's visual geometry (hector meshes, link cylinders, tool sphere) for ``robot``."""
+    package_dirs = [str(example_robot_data_share())]
+    if robot.urdf_path is not None:
+        return pin.buildGeomFromUrdf(
+            robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, package_dirs=package_dirs
+        )
+    return pin.buildGeomFromUrdfString(
+        robot.model, urdf_string(robot.params), pin.GeometryType.VISUAL, package_dirs=package_dirs
+    )

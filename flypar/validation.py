@@ -1,0 +1,26 @@
+"""Checks of the arrays handed to the public API: shape and finiteness."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import InputError
+
+
+def as_vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
+    """Return ``value`` as a float array of shape ``(size,)``, or raise :class:`InputError`.
+
+    The message names the argument, the expected and the actual shape, or the
+    index of the first NaN or inf.
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be an array of {size} numbers, got {value!r}") from exc
+    if array.shape != (size,):
+        raise InputError(f"{name} must have shape ({size},), got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        bad = int(np.flatnonzero(~np.isfinite(array))[0])
+        raise InputError(f"{name}[{bad}] is {array[bad]}: every entry must be finite")
+    return array
