@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -31,6 +32,9 @@ from .errors import ResourceError
 from .params import RobotParams, example_robot_data_share
 from .urdf import CUT_FRAMES, DEFAULT_URDF, urdf_string
 from .validation import as_vector
+
+if TYPE_CHECKING:
+    from .dynamics import FullDynamics
 
 #: Names of the nine paper coordinates, in order (m for x, y, z; rad for the rest).
 COORDINATES = ("x", "y", "z", "psi", "theta", "phi", "q21", "phi1", "phi2")
@@ -80,12 +84,15 @@ class Robot:
     constraint_models : pinocchio.StdVec_RigidConstraintModel
         One ``CONTACT_6D`` weld of frame ``link2_cut`` to frame ``link2_tip``.
     constraint_datas : pinocchio.StdVec_RigidConstraintData
+    chain_model, chain_data : pinocchio.Model, pinocchio.Data
+        The same model with massless drones: the passive chain alone (paper §3.2).
     urdf_path : pathlib.Path or None
         The URDF file the model was read from (``None`` when built from a string).
     """
 
     def __init__(self, params: RobotParams, model: pin.Model, urdf_path: Path | None) -> None:
         self.params = params
+        model.gravity.linear = np.array([0.0, 0.0, -params.gravity])
         self.model = model
         self.data = model.createData()
         self.urdf_path = urdf_path
@@ -123,6 +130,11 @@ class Robot:
         self.constraint_models.append(weld)
         self.constraint_datas = pin.StdVec_RigidConstraintData()
         self.constraint_datas.append(weld.createData())
+        # The passive chain alone (paper §3.2): the same model with massless drones.
+        self.chain_model = model.copy()
+        for name in ("joint1", "drone2_floating"):  # the joints that carry the drones
+            self.chain_model.inertias[jid[name]] = pin.Inertia.Zero()
+        self.chain_data = self.chain_model.createData()
         # Columns of the velocity map S that do not depend on the configuration.
         self._S_joints = np.zeros((3, 9))
         self._S_joints[0, [PHI1, PHI]] = (1.0, -1.0)  # joint ① angle = φ1 − φ
@@ -298,6 +310,37 @@ class Robot:
         from .kinematics import check_singularity
 
         check_singularity(q9, threshold)
+
+    # -- dynamics (paper §3), see flypar.dynamics ---------------------------
+    def mass_matrix(self, q9: ArrayLike) -> np.ndarray:
+        """M (9, 9) of eq. (14) in the paper's coordinates."""
+        from .dynamics import mass_matrix
+
+        return mass_matrix(self, q9)
+
+    def nonlinear_effects(self, q9: ArrayLike, v9: ArrayLike) -> np.ndarray:
+        """c (9,) of eq. (14): gravity, Coriolis and centrifugal effects."""
+        from .dynamics import nonlinear_effects
+
+        return nonlinear_effects(self, q9, v9)
+
+    def full_dynamics(self, q9: ArrayLike, v9: ArrayLike) -> FullDynamics:
+        """M, c, J, J_τ, J_f, M_inv,a, A_τ of eq. (14)–(17), as a :class:`FullDynamics`."""
+        from .dynamics import full_dynamics
+
+        return full_dynamics(self, q9, v9)
+
+    def chain_dynamics(self, q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """M_p (4, 4), c_p (4,) of eq. (6): the planar chain alone, at the plane's projection."""
+        from .dynamics import chain_dynamics
+
+        return chain_dynamics(self, q9, v9)
+
+    def passive_chain_model(self, q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """M_t (4, 4), c_t (4,) of eq. (11), evaluated at the projection x = ψ = θ = 0."""
+        from .dynamics import passive_chain_model
+
+        return passive_chain_model(self, q9, v9)
 
     def summary(self) -> str:
         """A short human-readable description of the model."""
