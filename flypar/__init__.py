@@ -10,27 +10,34 @@ a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
 15
 """
 
+from .equilibrium import HoverEquilibrium, hover_equilibrium
 from .errors import (
     FlyparError,
     InputError,
     ParameterError,
     ResourceError,
+    SimulationError,
     SingularityError,
 )
 from .model import COORDINATES, Robot, default_configuration, load_robot
 from .params import RobotParams
+from .plant import Plant
 
 __version__ = "0.1.0"
 
 __all__ = [
     "COORDINATES",
     "FlyparError",
+    "HoverEquilibrium",
     "InputError",
     "ParameterError",
+    "Plant",
     "ResourceError",
     "Robot",
     "RobotParams",
+    "SimulationError",
     "SingularityError",
     "default_configuration",
+    "hover_equilibrium",
     "load_robot",
 ]

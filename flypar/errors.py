@@ -39,3 +39,18 @@ class InputError(FlyparError, ValueError):
 
 class SingularityError(FlyparError, ArithmeticError):
     """A configuration is too close to a Type-2 singularity (the two links aligned)."""
+
+
+class SimulationError(FlyparError, RuntimeError):
+    """A simulation cannot go on (NaN state, loop opened, divergence); says when and why.
+
+    Attributes
+    ----------
+    time : float or None
+        Simulated time (s) at which it happened.
+    """
+
+    def __init__(self, message: str, time: float | None = None) -> None:
+        self.time = time
+        prefix = "" if time is None else f"t = {time:.4f} s: "
+        super().__init__(prefix + message)

@@ -172,17 +172,46 @@ class Robot:
         rotation = pin.rpy.rpyToMatrix(q9[PHI], q9[THETA], q9[PSI])  # Rz(ψ) Ry(θ) Rx(φ)
         q[i.root_q : i.root_q + 7] = pin.SE3ToXYZQUAT(pin.SE3(rotation, q9[:3]))
         q[[i.joint1_q, i.joint3_q, i.joint2_q]] = self._S_joints @ q9
-        # Drone 2 at the identity first: then oMf[link2_tip] is its placement in drone 2's frame.
-        pin.forwardKinematics(self.model, self.data, q)
-        cut_a, cut_b = (
-            pin.updateFramePlacement(self.model, self.data, self.frame_ids[name])
-            for name in CUT_FRAMES
-        )
-        q[i.drone2_q : i.drone2_q + 7] = pin.SE3ToXYZQUAT(cut_a * cut_b.inverse())
         if v9 is None:
-            return q
+            return self.close_loop(q)
         v9 = as_vector(v9, 9, "v9")
-        return q, self.velocity_map(q9, q) @ v9
+        v = np.zeros(self.nv)
+        v[i.root_v : i.root_v + 3] = rotation.T @ v9[:3]  # body-frame linear velocity
+        rpy, rpy_dot = q9[[PHI, THETA, PSI]], v9[[PHI, THETA, PSI]]
+        v[i.root_v + 3 : i.root_v + 6] = pin.rpy.computeRpyJacobian(rpy) @ rpy_dot  # body ω
+        v[[i.joint1_v, i.joint3_v, i.joint2_v]] = self._S_joints @ v9
+        return self.close_loop(q, v)
+
+    def close_loop(
+        self, q: np.ndarray, v: np.ndarray | None = None
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Place drone 2's free-flyer so that the weld holds exactly: the projection on the loop.
+
+        Tree A (B1's free-flyer, joints ① and ③) and joint ② are the independent
+        coordinates; drone 2's configuration (and velocity, if ``v`` is given) is
+        recomputed from them by Pinocchio's forward kinematics. ``q`` (17,) and
+        ``v`` (15,) are modified in place and returned.
+        """
+        i, model, data = self.idx, self.model, self.data
+        ff2_q, ff2_v = slice(i.drone2_q, i.drone2_q + 7), slice(i.drone2_v, i.drone2_v + 6)
+        # Drone 2 at rest at the identity: then link2_tip's placement is the one in its frame.
+        q[ff2_q] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        if v is None:
+            pin.forwardKinematics(model, data, q)
+        else:
+            v[ff2_v] = 0.0
+            pin.forwardKinematics(model, data, q, v)
+        cut_id, tip_id = (self.frame_ids[name] for name in CUT_FRAMES)
+        cut = pin.updateFramePlacement(model, data, cut_id)
+        tip_in_drone2 = pin.updateFramePlacement(model, data, tip_id)
+        q[ff2_q] = pin.SE3ToXYZQUAT(cut * tip_in_drone2.inverse())
+        if v is None:
+            return q
+        # v_cut = Ad(tip→drone2)⁻¹ v_drone2 + (joint ②'s own motion), all in the cut frame.
+        v_cut = pin.getFrameVelocity(model, data, cut_id, pin.ReferenceFrame.LOCAL)
+        v_joint2 = pin.getFrameVelocity(model, data, tip_id, pin.ReferenceFrame.LOCAL)
+        v[ff2_v] = tip_in_drone2.act(v_cut - v_joint2).vector
+        return q, v
 
     def from_pinocchio(
         self, q: ArrayLike, v: ArrayLike | None = None

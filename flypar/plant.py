@@ -1,0 +1,283 @@
+"""The plant: constrained forward dynamics of the cut chain, driven by the eight rotor forces.
+
+It plays the role ADAMS played in the paper (§5.1): the robot's "truth".
+
+Dynamics
+    ``pin.constraintDynamics`` on the cut model: the tree's equations with the
+    6D weld as a bilateral constraint, solved exactly (proximal settings with
+    μ = 0 and one iteration: a Cholesky factorisation of the KKT system).
+Loop closure
+    Coordinate partitioning: B1's free-flyer, joints ①, ③ and ② are the
+    independent coordinates (the 9 DoF, on SE(3) × R³); drone 2's free-flyer is
+    dependent and is recomputed from them by forward kinematics at every stage
+    (:meth:`Robot.close_loop`), so the weld holds to machine precision at all
+    times and no Baumgarte stabilisation is needed (its gains are left at 0).
+Integration
+    Fixed step, on the Lie group: a Munthe-Kaas Runge–Kutta method (``"rk4"``,
+    the default) whose stages move the configuration with ``pin.integrate`` and
+    whose position increments are corrected by the inverse of the exponential's
+    differential, from ``pin.dIntegrate``. This keeps fourth order on the
+    free-flyer's SE(3); combining RK4 stages directly with ``pin.integrate``
+    (``"rk4-naive"``) is only second order. ``"rk2"`` (Munthe-Kaas midpoint) and
+    ``"euler"`` (semi-implicit Euler) are there for comparison. See
+    ``docs/plant.md`` for the accuracy/cost table behind the default.
+Inputs
+    Eight rotor forces (drone 1's f1..f4, then drone 2's), held over the control
+    period (zero-order hold), clipped to the rotor limits with every clipping
+    reported; or the two body wrenches directly (no limits).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .allocation import Saturation, clip_rotor_forces, rotor_forces_to_wrenches
+from .errors import InputError, SimulationError
+from .model import Robot
+from .validation import as_vector
+
+#: Integration schemes: name → number of acceleration evaluations per substep.
+SCHEMES = {"rk4": 4, "rk2": 2, "euler": 1, "rk4-naive": 4}
+#: Default substeps per control period (see docs/plant.md for the measurements).
+DEFAULT_SUBSTEPS = 1
+#: Loop-closure residual (m, rad) above which the plant stops with a SimulationError.
+RESIDUAL_BOUND = 1e-6
+
+LOCAL = pin.ReferenceFrame.LOCAL
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """How the plant integrates: ``dt`` (s) per :meth:`Plant.step`, split in ``substeps``."""
+
+    dt: float = 1e-3
+    substeps: int = DEFAULT_SUBSTEPS
+    scheme: str = "rk4"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.dt, (int, float)) and np.isfinite(self.dt) and self.dt > 0):
+            raise InputError(f"dt must be a positive number of seconds, got {self.dt!r}")
+        if not (isinstance(self.substeps, (int, np.integer)) and self.substeps >= 1):
+            raise InputError(f"substeps must be a positive integer, got {self.substeps!r}")
+        if self.scheme not in SCHEMES:
+            raise InputError(f"scheme must be one of {sorted(SCHEMES)}, got {self.scheme!r}")
+
+
+class Plant:
+    """Simulated robot: constrained forward dynamics on the same Pinocchio model.
+
+    Parameters
+    ----------
+    robot : Robot
+    dt : float
+        Control period (s): one :meth:`step` advances the state by ``dt``.
+    substeps : int
+        Integration steps per control period.
+    scheme : str
+        One of :data:`SCHEMES`.
+
+    Examples
+    --------
+    >>> import flypar
+    >>> robot = flypar.load_robot()
+    >>> plant = flypar.Plant(robot)
+    >>> plant.reset(flypar.default_configuration())
+    >>> hover = flypar.hover_equilibrium(robot, [0.0, 1.5, 1.047, 1.047])
+    >>> plant.step(hover.rotor_forces)
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float = 1e-3,
+        substeps: int = DEFAULT_SUBSTEPS,
+        scheme: str = "rk4",
+    ) -> None:
+        self.settings = PlantSettings(dt, substeps, scheme)
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.data
+        pin.initConstraintDynamics(
+            self.model, self.data, robot.constraint_models, robot.constraint_datas
+        )
+        # μ = 0, one iteration: the exact solution of the (full-rank) constrained system.
+        self._prox = pin.ProximalSettings(1e-12, 0.0, 1)
+        i = robot.idx
+        self._independent = np.r_[i.root_v : i.root_v + 6, [i.joint1_v, i.joint3_v, i.joint2_v]]
+        self._ff2 = slice(i.drone2_v, i.drone2_v + 6)
+        self._drone1_frame = robot.frame_ids["drone1_com"]
+        self.saturations: list[Saturation] = []
+        self.applied_rotor_forces = np.zeros(8)
+        self.reset(_default_q9())
+
+    # -- state ----------------------------------------------------------------
+    def reset(self, q9: ArrayLike, v9: ArrayLike | None = None, time: float = 0.0) -> None:
+        """Start from the paper's coordinates ``q9`` (9,) and ``v9`` (9,) (at rest by default)."""
+        v9 = np.zeros(9) if v9 is None else v9
+        self._q, self._v = self.robot.to_pinocchio(q9, v9)
+        self.time = float(time)
+        self.saturations = []
+
+    def reset_pinocchio(self, q: ArrayLike, v: ArrayLike, time: float = 0.0) -> None:
+        """Start from Pinocchio's ``q`` (17,), ``v`` (15,); drone 2's free-flyer is re-closed."""
+        q = as_vector(q, self.model.nq, "q").copy()
+        v = as_vector(v, self.model.nv, "v").copy()
+        self._q, self._v = self.robot.close_loop(q, v)
+        self.time = float(time)
+        self.saturations = []
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio's (q (17,), v (15,)), copies."""
+        return self._q.copy(), self._v.copy()
+
+    @property
+    def q9(self) -> np.ndarray:
+        """The paper's coordinates (9,) (m, rad)."""
+        return self.robot.from_pinocchio(self._q)
+
+    @property
+    def v9(self) -> np.ndarray:
+        """Their time derivatives (9,) (m/s, rad/s)."""
+        return self.robot.from_pinocchio(self._q, self._v)[1]
+
+    @property
+    def constraint_residual(self) -> float:
+        """Loop-closure error of the current state (m, rad)."""
+        return self.robot.constraint_residual(self._q)
+
+    @property
+    def energy(self) -> float:
+        """Total mechanical energy, kinetic plus gravitational (J)."""
+        kinetic = pin.computeKineticEnergy(self.model, self.data, self._q, self._v)
+        return float(kinetic + pin.computePotentialEnergy(self.model, self.data, self._q))
+
+    # -- dynamics -------------------------------------------------------------
+    def generalized_force(self, q: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
+        """τ (15,) of the drones' body wrenches (2, 6) at their CoMs, in their body frames."""
+        J_G1 = pin.computeFrameJacobian(self.model, self.data, q, self._drone1_frame, LOCAL)
+        tau = J_G1.T @ wrenches[0]
+        tau[self._ff2] += wrenches[1]  # drone 2's free-flyer frame is its CoM frame
+        return tau
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
+        """Pinocchio's constrained acceleration (15,) at (q, v) under ``wrenches`` (2, 6)."""
+        tau = self.generalized_force(q, wrenches)
+        a = pin.constraintDynamics(
+            self.model,
+            self.data,
+            q,
+            v,
+            tau,
+            self.robot.constraint_models,
+            self.robot.constraint_datas,
+            self._prox,
+        )
+        return a
+
+    def _stage(self, q0: np.ndarray, theta: np.ndarray, v_ind: np.ndarray):
+        """Configuration q0 ⊕ θ and velocity of independent parts ``v_ind``, loop closed."""
+        step = np.zeros(self.model.nv)
+        step[self._independent] = theta
+        q = pin.integrate(self.model, q0, step)
+        v = np.zeros(self.model.nv)
+        v[self._independent] = v_ind
+        return self.robot.close_loop(q, v)
+
+    def _dexp_inverse(self, q0: np.ndarray, theta: np.ndarray, v_ind: np.ndarray) -> np.ndarray:
+        """θ̇ with q(θ) = q0 ⊕ θ moving at body velocity ``v_ind``: dIntegrate⁻¹ v."""
+        step = np.zeros(self.model.nv)
+        step[self._independent] = theta
+        J = pin.dIntegrate(self.model, q0, step, pin.ArgumentPosition.ARG1)
+        ind = self._independent
+        return np.linalg.solve(J[np.ix_(ind, ind)], v_ind)
+
+    def _advance(self, h: float, wrenches: np.ndarray) -> None:
+        ind, scheme = self._independent, self.settings.scheme
+        q0, v0 = self._q, self._v
+        u0 = v0[ind]
+        a1 = self.acceleration(q0, v0, wrenches)[ind]
+        if scheme == "euler":  # semi-implicit: new velocity, then position
+            u = u0 + h * a1
+            theta = h * u
+        elif scheme == "rk2":  # Munthe-Kaas midpoint
+            half = 0.5 * h * u0
+            q2, v2 = self._stage(q0, half, u0 + 0.5 * h * a1)
+            a2 = self.acceleration(q2, v2, wrenches)[ind]
+            theta = h * self._dexp_inverse(q0, half, v2[ind])
+            u = u0 + h * a2
+        else:  # RK4, Munthe-Kaas (or naive: no dexp⁻¹ correction)
+            naive = scheme == "rk4-naive"
+            k1 = u0
+            q2, v2 = self._stage(q0, 0.5 * h * k1, u0 + 0.5 * h * a1)
+            a2 = self.acceleration(q2, v2, wrenches)[ind]
+            k2 = v2[ind] if naive else self._dexp_inverse(q0, 0.5 * h * k1, v2[ind])
+            q3, v3 = self._stage(q0, 0.5 * h * k2, u0 + 0.5 * h * a2)
+            a3 = self.acceleration(q3, v3, wrenches)[ind]
+            k3 = v3[ind] if naive else self._dexp_inverse(q0, 0.5 * h * k2, v3[ind])
+            q4, v4 = self._stage(q0, h * k3, u0 + h * a3)
+            a4 = self.acceleration(q4, v4, wrenches)[ind]
+            k4 = v4[ind] if naive else self._dexp_inverse(q0, h * k3, v4[ind])
+            theta = h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            u = u0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        q, v = self._stage(q0, theta, u)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise SimulationError("the plant's state became NaN or infinite", self.time)
+        self._q, self._v = q, v
+        self.time += h
+
+    # -- stepping -------------------------------------------------------------
+    def step(
+        self, rotor_forces: ArrayLike | None = None, *, wrenches: ArrayLike | None = None
+    ) -> Saturation | None:
+        """Advance one control period ``dt`` with inputs held constant.
+
+        Parameters
+        ----------
+        rotor_forces : (8,) array, optional
+            Commanded rotor forces (N), drone 1's f1..f4 then drone 2's. They are
+            clipped to the rotor limits; a clipping is returned and appended to
+            :attr:`saturations`.
+        wrenches : (2, 6) array, optional
+            Instead of rotor forces: each drone's body wrench at its CoM
+            ``[fx, fy, fz, τx, τy, τz]`` (N, N·m), applied as given.
+
+        Returns
+        -------
+        Saturation or None
+            What was clipped this tick, if anything.
+        """
+        saturation = None
+        if (rotor_forces is None) == (wrenches is None):
+            raise InputError("give either rotor_forces (8,) or wrenches (2, 6), not both or none")
+        if rotor_forces is not None:
+            applied, excess = clip_rotor_forces(self.robot.params, rotor_forces)
+            if np.any(excess):
+                rotors = tuple(int(k) for k in np.flatnonzero(excess))
+                saturation = Saturation(self.time, rotors, excess)
+                self.saturations.append(saturation)
+            self.applied_rotor_forces = applied
+            w = rotor_forces_to_wrenches(self.robot.params, applied)
+        else:
+            w = np.asarray(wrenches, dtype=float)
+            if w.shape != (2, 6) or not np.all(np.isfinite(w)):
+                raise InputError(f"wrenches must be a finite (2, 6) array, got shape {w.shape}")
+        h = self.settings.dt / self.settings.substeps
+        for _ in range(self.settings.substeps):
+            self._advance(h, w)
+        residual = self.constraint_residual
+        if residual > RESIDUAL_BOUND:
+            raise SimulationError(
+                f"loop-closure residual {residual:.3g} exceeds {RESIDUAL_BOUND:g}", self.time
+            )
+        return saturation
+
+
+def _default_q9() -> np.ndarray:
+    from .model import default_configuration
+
+    return default_configuration()
