@@ -1,6 +1,8 @@
 """The ``flypar`` command.
 
-``flypar model`` prints the robot's summary and draws its default pose;
+``flypar square`` and ``flypar stabilise`` (alias ``stabilize``) run the paper's
+closed-loop experiments (§5.3, §5.2), print their summary and write the log and
+figures; ``flypar model`` prints the robot's summary and draws its default pose;
 ``flypar urdf`` regenerates the URDF from parameters. Every subcommand takes
 ``--params FILE`` (robot parameters as TOML). Bad input prints the usage line
 and a message, and exits with status 2.
@@ -50,6 +52,89 @@ def _cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a non-negative number")
+    return value
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .sim import simulate, summary_table
+
+    scenario = "stabilise" if args.command in ("stabilise", "stabilize") else "square"
+    result = simulate(
+        scenario,
+        params=_load_params(args),
+        t_e=args.te,
+        noise=args.noise,
+        seed=args.seed,
+        duration=args.duration,
+        perturbation_compensation=not args.no_perturbation_compensation,
+        progress=not args.quiet,
+    )
+    print(summary_table(result.summary))
+    paths = result.save(args.out)
+    print(f"wrote {', '.join(sorted(p.name for p in paths.values()))} to {args.out}/")
+    if args.viz:
+        from .model import load_robot
+        from .viz import replay
+
+        print("replaying in Meshcat (Ctrl-C to stop) ...")
+        replay(load_robot(result.params), result.t, result.q)
+    return 0
+
+
+def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
+    _add_params(parser)
+    parser.add_argument(
+        "--te",
+        type=_positive,
+        default=3.0,
+        metavar="S",
+        help="time per edge of the square (s, default 3)",
+    )
+    parser.add_argument(
+        "--noise",
+        type=_non_negative,
+        default=1e-3,
+        metavar="X",
+        help="half-width of the uniform measurement noise (m or rad, default "
+        "1e-3; 0 = ideal sensors, no encoder quantisation)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    parser.add_argument(
+        "--duration",
+        type=_positive,
+        metavar="S",
+        help="length of the run (s; default 6 for stabilise, 3 + 4 te + 1 for square)",
+    )
+    parser.add_argument(
+        "--no-perturbation-compensation", action="store_true", help="switch eq. (29) off"
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default=f"out/{scenario}",
+        help=f"output folder (default: out/{scenario})",
+    )
+    parser.add_argument("--viz", action="store_true", help="replay the run in Meshcat afterwards")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flypar`` command."""
     parser = argparse.ArgumentParser(
@@ -57,6 +142,14 @@ def build_parser() -> argparse.ArgumentParser:
         description="Model, simulate and control the flying parallel robot (Six et al. 2017).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = sub.add_parser("square", help="track the square of paper §5.3 (the main job)")
+    _add_run_flags(p, "square")
+    p.set_defaults(func=_cmd_run)
+    p = sub.add_parser(
+        "stabilise", aliases=["stabilize"], help="stabilise from level drones, paper §5.2"
+    )
+    _add_run_flags(p, "stabilise")
+    p.set_defaults(func=_cmd_run)
     p = sub.add_parser("model", help="print the robot's summary and draw its default pose")
     _add_params(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")

@@ -93,3 +93,117 @@ def pose_figure(robot: Robot, q9: ArrayLike, path: str | Path | None = None, tit
         fig.savefig(path, dpi=120)
         plt.close(fig)
     return fig
+
+
+# -- figures of a closed-loop run (paper §5) -----------------------------------
+def _figure(**kwargs):
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(layout="constrained", **kwargs)
+
+
+def figure_rolls(result):
+    """Fig. 5: desired and actual drone rolls (deg) against time."""
+    fig, ax = _figure(figsize=(7, 3.5))
+    t = result.t
+    for i, color in ((0, "tab:blue"), (1, "tab:green")):
+        ax.plot(
+            t,
+            np.degrees(result.roll_desired[:, i]),
+            "--",
+            color=color,
+            lw=1.2,
+            label=f"φ{i + 1} desired",
+        )
+        ax.plot(t, np.degrees(result.q[:, PHI1 + i]), "-", color=color, lw=1.0, label=f"φ{i + 1}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("drone roll (deg)")
+    ax.set_title("drone rolls: desired and obtained (cf. paper Fig. 5)")
+    ax.legend(ncol=2, fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_chain_errors(result):
+    """Fig. 6: errors of q_p = [y, z, φ, q21] against time (mm and mrad)."""
+    fig, (top, bottom) = _figure(nrows=2, figsize=(7, 5), sharex=True)
+    t, e = result.t, result.q_p_error
+    top.plot(t, 1e3 * e[:, 0], label="y")
+    top.plot(t, 1e3 * e[:, 1], label="z")
+    top.set_ylabel("position error (mm)")
+    bottom.plot(t, 1e3 * e[:, 2], label="φ")
+    bottom.plot(t, 1e3 * e[:, 3], label="q21")
+    bottom.set_ylabel("angle error (mrad)")
+    bottom.set_xlabel("t (s)")
+    top.set_title("passive chain errors (cf. paper Fig. 6)")
+    for ax in (top, bottom):
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_path(result, robot=None):
+    """Fig. 7: desired and obtained effector path in the y–z plane, the chain at the corners."""
+    from .model import load_robot
+
+    robot = robot or load_robot(result.params)
+    fig, ax = _figure(figsize=(6.5, 6))
+    ax.plot(
+        result.q_p_desired[:, 0],
+        result.q_p_desired[:, 1],
+        "--",
+        color="tab:red",
+        lw=1.5,
+        label="desired",
+    )
+    ax.plot(result.q[:, 1], result.q[:, 2], "-", color="tab:blue", lw=1.0, label="obtained")
+    trajectory = result.trajectory
+    if trajectory is not None and len(trajectory.durations):
+        corners = trajectory.start + np.concatenate([[0.0], np.cumsum(trajectory.durations)])
+        for tc in corners[:-1]:
+            k = min(int(np.searchsorted(result.t, tc)), len(result.t) - 1)
+            draw_chain(ax, robot, result.q[k], alpha=0.6)
+    ax.set_title("effector path, y–z plane (cf. paper Fig. 7)")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_error_vs_rate(result):
+    """Fig. 8: effector tracking error and drone roll rates along the square."""
+    fig, ax = _figure(figsize=(7, 3.5))
+    start, end = result.options.window()
+    w = (result.t >= start) & (result.t <= end)
+    t = result.t[w]
+    ax.plot(t, 1e3 * result.effector_error[w], color="tab:red", label="effector error")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("effector error (mm)", color="tab:red")
+    twin = ax.twinx()
+    twin.plot(t, result.drone_rates[w, 0], color="tab:blue", lw=0.8, label="dφ1/dt")
+    twin.plot(t, result.drone_rates[w, 1], color="tab:green", lw=0.8, label="dφ2/dt")
+    twin.set_ylabel("drone roll rate (rad/s)")
+    twin.legend(loc="upper right", fontsize=8)
+    ax.set_title("tracking error and drone angular velocity (cf. paper Fig. 8)")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def result_figures(result, out: str | Path) -> dict[str, Path]:
+    """Write the run's figures to ``out`` as PNG; return their paths by name."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    makers = {"fig5_rolls": figure_rolls, "fig6_chain_errors": figure_chain_errors}
+    if result.options.scenario == "square":
+        makers |= {"fig7_path": figure_path, "fig8_error_vs_rate": figure_error_vs_rate}
+    paths = {}
+    for name, make in makers.items():
+        fig = make(result)
+        paths[name] = out / f"{name}.png"
+        fig.savefig(paths[name], dpi=120)
+        plt.close(fig)
+    return paths

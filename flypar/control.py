@@ -1,0 +1,201 @@
+"""The paper's cascaded feedback-linearisation controller (§4, eq. 19–29).
+
+One tick, at the measured state (q9, v9):
+
+1. Passive-chain loop (slow, eq. 21–22, 25): the PD law ``u_p`` on q_p, the
+   planar forces ``f_u = M_t u_p + c_t`` the drones must apply at their joints
+   (eq. 11, with ``M_t, c_t`` from Pinocchio), the thrusts
+   ``f_iz = −sin φi f_uiy + cos φi f_uiz`` (eq. 22) and the drone rolls that
+   point the thrusts along ``f_ui``: ``u_φi = atan2(−f_uiy, f_uiz)`` (eq. 25,
+   corrected: the printed ``atan2(f_uiy, −f_uiz)`` asks for a negative thrust,
+   see ``docs/derivations.md``).
+2. Lateral loop (eq. 19–20): the pitch ``u_θ = m_t (−k_px x_G − k_dx ẋ_G) /
+   (cos φ1 f1z + cos φ2 f2z)`` that steers the CoM back to the plane x = 0
+   (eq. 20 corrected: m_t multiplies).
+3. Attitude loop (fast, eq. 27–28): ``q_a^d = [0, u_θ, u_φ1, u_φ2]``, its first
+   and second time derivatives by filtered numerical differentiation (§5.1),
+   the PD law ``u_a``, and the torques ``τ = A_τ⁺ (u_a + M_inv,a c −
+   M_inv,a J_fᵀ f)`` with the minimum-norm pseudo-inverse (eq. 28).
+4. Perturbation handling (eq. 29, switchable): ``f_iz += m_d d_i φ̈_i`` with φ̈_i
+   the roll acceleration the attitude loop commands (``u_a``).
+5. The mixer's inverse turns (f, τ) into the eight rotor forces.
+
+Every matrix comes from Pinocchio at the measured state, each tick, through
+:class:`~flypar.evaluator.ModelEvaluator` (the fast twin of :mod:`flypar.dynamics`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .allocation import wrenches_to_rotor_forces
+from .dynamics import total_mass
+from .errors import InputError
+from .evaluator import ModelEvaluator
+from .filters import FilteredDerivative
+from .model import PHI1, PHI2, Q_A, Q_P, Robot
+from .validation import as_vector
+
+
+def pd_gains(natural_pulsation: float, damping: float = 1.0) -> tuple[float, float]:
+    """(K_p, K_d) = (ωn², 2 ζ ωn) of a second-order loop (paper §5.1)."""
+    return natural_pulsation**2, 2.0 * damping * natural_pulsation
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Natural pulsations (rad/s) of the loops; each loop has damping ``damping``."""
+
+    roll: float = 20.0
+    """Drone rolls φ1, φ2 (attitude loop)."""
+    yaw_pitch: float = 7.0
+    """ψ and θ (attitude loop)."""
+    chain: float = 3.0
+    """Passive chain q_p = [y, z, φ, q21]."""
+    lateral: float = 2.0
+    """CoM along x (lateral loop)."""
+    damping: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("roll", "yaw_pitch", "chain", "lateral", "damping"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise InputError(f"gain {name!r} must be a positive number, got {value!r}")
+
+    def attitude(self) -> tuple[np.ndarray, np.ndarray]:
+        """(K_pa, K_da) diagonals (4,) for q_a = [ψ, θ, φ1, φ2]."""
+        kp_yp, kd_yp = pd_gains(self.yaw_pitch, self.damping)
+        kp_r, kd_r = pd_gains(self.roll, self.damping)
+        return np.array([kp_yp, kp_yp, kp_r, kp_r]), np.array([kd_yp, kd_yp, kd_r, kd_r])
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Everything that tunes the cascade.
+
+    ``derivative_filter_order`` and ``derivative_cutoff_hz`` set the Butterworth
+    filters of the numerical derivatives of q_a^d (§5.1).
+    """
+
+    gains: Gains = field(default_factory=Gains)
+    perturbation_compensation: bool = True
+    """Eq. (29): add m_d d_i φ̈_i to the thrusts."""
+    derivative_filter_order: int = 2
+    derivative_cutoff_hz: float = 2.0
+    dt: float = 1e-3
+    """Control period (s)."""
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """What one tick computed (all at the measured state)."""
+
+    rotor_forces: np.ndarray
+    """(8,) commanded rotor forces (N), before any clipping."""
+    thrusts: np.ndarray
+    """(2,) f = [f1z, f2z] (N), eq. (22) or (29)."""
+    torques: np.ndarray
+    """(6,) τ (N·m), eq. (28)."""
+    attitude_desired: np.ndarray
+    """(4,) q_a^d = [ψ^d, u_θ, u_φ1, u_φ2] (rad)."""
+    attitude_rate_desired: np.ndarray
+    """(4,) filtered dq_a^d/dt (rad/s)."""
+    attitude_acceleration_desired: np.ndarray
+    """(4,) filtered d²q_a^d/dt² (rad/s²)."""
+    u_p: np.ndarray
+    """(4,) auxiliary input of the chain loop (eq. 21)."""
+    u_a: np.ndarray
+    """(4,) auxiliary input of the attitude loop (eq. 27)."""
+    chain_forces: np.ndarray
+    """(4,) [f_u1; f_u2] (N), eq. (22)."""
+    com: np.ndarray
+    """(2,) x_G (m) and ẋ_G (m/s)."""
+
+
+class CascadeController:
+    """The cascade of paper §4 for one robot; call :meth:`step` once per control period."""
+
+    def __init__(self, robot: Robot, settings: ControllerSettings | None = None) -> None:
+        self.robot = robot
+        self.settings = ControllerSettings() if settings is None else settings
+        s = self.settings
+        self._kp_p, self._kd_p = pd_gains(s.gains.chain, s.gains.damping)
+        self._kp_x, self._kd_x = pd_gains(s.gains.lateral, s.gains.damping)
+        self._kp_a, self._kd_a = s.gains.attitude()
+        self.evaluator = ModelEvaluator(robot)
+        self._total_mass = total_mass(robot)
+        self._drone_mass = robot.params.drone_mass
+        self._offsets = np.array(robot.params.offsets)
+        self._attitude_derivative = FilteredDerivative(
+            s.derivative_filter_order, s.derivative_cutoff_hz, s.dt, 4, second=True
+        )
+        self._started = False
+
+    def reset(self) -> None:
+        """Forget the filters' history (the next tick starts them at rest)."""
+        self._started = False
+
+    def step(
+        self,
+        q9: ArrayLike,
+        v9: ArrayLike,
+        q_p_desired: ArrayLike,
+        qd_p_desired: ArrayLike,
+        qdd_p_desired: ArrayLike,
+    ) -> ControlOutput:
+        """One tick at the measured ``q9``, ``v9`` (9,) towards q_p^d and its derivatives (4,)."""
+        q9 = as_vector(q9, 9, "q9")
+        v9 = as_vector(v9, 9, "v9")
+        q_p_d = as_vector(q_p_desired, 4, "q_p_desired")
+        qd_p_d = as_vector(qd_p_desired, 4, "qd_p_desired")
+        qdd_p_d = as_vector(qdd_p_desired, 4, "qdd_p_desired")
+        comp = self.settings.perturbation_compensation
+        terms = self.evaluator.tick_terms(q9, v9)
+
+        # 1. passive-chain loop: eq. (21), (11), (22), (25)
+        e_p = q9[list(Q_P)] - q_p_d
+        ed_p = v9[list(Q_P)] - qd_p_d
+        u_p = qdd_p_d - self._kp_p * e_p - self._kd_p * ed_p  # eq. (21)
+        f_u = terms.M_t @ u_p + terms.c_t  # eq. (22), lower line
+        rolls = q9[[PHI1, PHI2]]
+        f = -np.sin(rolls) * f_u[[0, 2]] + np.cos(rolls) * f_u[[1, 3]]  # eq. (22)
+        u_phi = np.arctan2(-f_u[[0, 2]], f_u[[1, 3]])  # eq. (25), corrected
+
+        # 2. lateral loop: eq. (19)-(20), corrected: m_t multiplies
+        vertical = np.cos(rolls) @ f
+        u_theta = self._total_mass * (-self._kp_x * terms.x_G - self._kd_x * terms.vx_G) / vertical
+
+        # 3. attitude loop: eq. (27)
+        q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
+        if not self._started:
+            self._attitude_derivative.reset(q_a_d)
+            self._started = True
+        qd_a_d, qdd_a_d = self._attitude_derivative(q_a_d)
+        e_a = q9[list(Q_A)] - q_a_d
+        ed_a = v9[list(Q_A)] - qd_a_d
+        u_a = qdd_a_d - self._kp_a * e_a - self._kd_a * ed_a  # eq. (27)
+
+        # 4. perturbation handling: eq. (29)
+        if comp:
+            f = f + self._drone_mass * self._offsets * u_a[2:]
+
+        # eq. (28): minimum-norm torques
+        rhs = u_a + terms.M_inv_a @ (terms.c - terms.J_f.T @ f)
+        tau = terms.A_tau_pinv @ rhs
+
+        rotor_forces = wrenches_to_rotor_forces(self.robot.params, f, tau)
+        return ControlOutput(
+            rotor_forces=rotor_forces,
+            thrusts=f,
+            torques=tau,
+            attitude_desired=q_a_d,
+            attitude_rate_desired=qd_a_d,
+            attitude_acceleration_desired=qdd_a_d,
+            u_p=u_p,
+            u_a=u_a,
+            chain_forces=f_u,
+            com=np.array([terms.x_G, terms.vx_G]),
+        )

@@ -1,0 +1,399 @@
+"""The closed loop of paper §5: plant, sensors and the cascade at 1 kHz, and its scenarios.
+
+``simulate("stabilise")`` (§5.2) starts from robot.md's unstable pose with level
+drones and holds q_p^d at the start values; ``simulate("square")`` (§5.3) does
+the same for ``SQUARE_START`` = 3 s, then runs the square, ``t_e`` seconds per
+edge. Each control period the sensors measure the plant, the controller computes
+the rotor forces from the measurement only, and the plant advances ``dt`` with
+those forces held (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .control import CascadeController, ControllerSettings, Gains
+from .errors import InputError, ParameterError, SimulationError
+from .kinematics import SINGULARITY_THRESHOLD
+from .model import PHI1, PHI2, Q_P, Robot, default_configuration, load_robot
+from .params import RobotParams
+from .plant import Plant
+from .sensors import ENCODER_COUNTS, Sensors, SensorSettings
+from .trajectory import SQUARE_START, Trajectory, hold, square
+
+SCENARIOS = ("stabilise", "square")
+_ALIASES = {"stabilize": "stabilise"}
+#: Default length of the stabilisation (s).
+STABILISE_DURATION = 6.0
+#: Time kept after the square's last edge by default (s).
+SQUARE_TAIL = 1.0
+
+#: Columns of the log, in the order of ``Result.arrays()``: name → (shape per tick, unit, meaning).
+LOG_COLUMNS = {
+    "t": ((), "s", "time of the tick"),
+    "q": ((9,), "m, rad", "true q9 = [x, y, z, ψ, θ, φ, q21, φ1, φ2] of the plant"),
+    "v": ((9,), "m/s, rad/s", "true dq9/dt"),
+    "q_measured": ((9,), "m, rad", "q9 as measured (noise, quantisation)"),
+    "v_estimated": ((9,), "m/s, rad/s", "dq9/dt as estimated from the measurements"),
+    "q_p_desired": ((4,), "m, rad", "desired [y, z, φ, q21]"),
+    "roll_desired": ((2,), "rad", "desired drone rolls u_φ1, u_φ2 (eq. 25)"),
+    "attitude_desired": ((4,), "rad", "q_a^d = [ψ^d, u_θ, u_φ1, u_φ2]"),
+    "thrusts": ((2,), "N", "f1z, f2z (eq. 22/29)"),
+    "torques": ((6,), "N·m", "τ (eq. 28)"),
+    "rotor_forces_commanded": ((8,), "N", "rotor forces from the controller"),
+    "rotor_forces": ((8,), "N", "rotor forces applied (after clipping to the limits)"),
+    "saturated": ((8,), "bool", "which rotors were clipped at this tick"),
+    "effector_error": ((), "m", "distance of the tool's (y, z) from its desired (y, z)"),
+    "q_p_error": ((4,), "m, rad", "q_p − q_p^d"),
+    "drone_rates": ((2,), "rad/s", "true drone roll rates φ̇1, φ̇2"),
+    "loop_residual": ((), "m, rad", "loop-closure residual of the plant"),
+}
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """The options of :func:`simulate` (the CLI's flags)."""
+
+    scenario: str = "square"
+    t_e: float = 3.0
+    noise: float = 1e-3
+    seed: int = 0
+    duration: float | None = None
+    perturbation_compensation: bool = True
+    encoder_counts: int | None = ENCODER_COUNTS
+    dt: float = 1e-3
+
+    def resolved_duration(self) -> float:
+        """The run's length (s): ``duration``, or the scenario's default."""
+        if self.duration is not None:
+            return float(self.duration)
+        if self.scenario == "square":
+            return SQUARE_START + 4.0 * self.t_e + SQUARE_TAIL
+        return STABILISE_DURATION
+
+    def window(self) -> tuple[float, float]:
+        """The interval (s) over which the summary's errors are computed.
+
+        Square: the trajectory, from 3 s to 3 + 4 t_e s. Stabilisation: its last second.
+        """
+        end = self.resolved_duration()
+        if self.scenario == "square":
+            return SQUARE_START, min(SQUARE_START + 4.0 * self.t_e, end)
+        return max(0.0, end - 1.0), end
+
+
+@dataclass
+class Result:
+    """A closed-loop run: time series (time first) and a summary.
+
+    Every array has one row per control tick, at the tick's time ``t``; the
+    commands in a row are those computed from that tick's measurement (and held
+    until the next tick). See :data:`LOG_COLUMNS` for the columns and units.
+    """
+
+    options: SimulationOptions
+    params: RobotParams
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_measured: np.ndarray
+    v_estimated: np.ndarray
+    q_p_desired: np.ndarray
+    roll_desired: np.ndarray
+    attitude_desired: np.ndarray
+    thrusts: np.ndarray
+    torques: np.ndarray
+    rotor_forces_commanded: np.ndarray
+    rotor_forces: np.ndarray
+    saturated: np.ndarray
+    effector_error: np.ndarray
+    q_p_error: np.ndarray
+    drone_rates: np.ndarray
+    loop_residual: np.ndarray
+    summary: dict = field(default_factory=dict)
+    trajectory: Trajectory | None = None
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The time series by name, as in :data:`LOG_COLUMNS`."""
+        return {name: getattr(self, name) for name in LOG_COLUMNS}
+
+    def save(self, out: str | Path, figures: bool = True) -> dict[str, Path]:
+        """Write ``summary.json``, ``log.npz`` and (optionally) the figures to ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = {"summary": out / "summary.json", "log": out / "log.npz"}
+        paths["summary"].write_text(json.dumps(self.summary, indent=2) + "\n")
+        columns = json.dumps({k: {"unit": u, "meaning": m} for k, (_, u, m) in LOG_COLUMNS.items()})
+        np.savez_compressed(paths["log"], columns=np.array(columns), **self.arrays())
+        if figures:
+            from .plots import result_figures
+
+            paths.update(result_figures(self, out))
+        return paths
+
+
+def _resolve_params(params: RobotParams | str | Path | None) -> RobotParams:
+    if params is None:
+        return RobotParams()
+    if isinstance(params, RobotParams):
+        return params
+    if isinstance(params, (str, Path)):
+        return RobotParams.load(params)
+    raise ParameterError("params", params, "must be a RobotParams, a TOML file path or None")
+
+
+def _check_options(o: SimulationOptions) -> None:
+    if o.scenario not in SCENARIOS:
+        raise InputError(f"unknown scenario {o.scenario!r}; choose one of {SCENARIOS}")
+    for name in ("t_e", "dt"):
+        value = getattr(o, name)
+        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
+    if o.duration is not None and not (np.isfinite(o.duration) and o.duration > 0):
+        raise InputError(f"duration must be a positive number of seconds, got {o.duration!r}")
+    if not (np.isfinite(o.noise) and o.noise >= 0):
+        raise InputError(f"noise must be a non-negative number (m or rad), got {o.noise!r}")
+    if isinstance(o.seed, bool) or not isinstance(o.seed, (int, np.integer)):
+        raise InputError(f"seed must be an integer, got {o.seed!r}")
+
+
+def make_trajectory(options: SimulationOptions, start_q9: np.ndarray) -> Trajectory:
+    """The desired q_p of a scenario starting at ``start_q9``."""
+    q_p = start_q9[list(Q_P)]
+    if options.scenario == "square":
+        return square(q_p, options.t_e, SQUARE_START)
+    return hold(q_p)
+
+
+def simulate(
+    scenario: str = "square",
+    *,
+    params: RobotParams | str | Path | None = None,
+    t_e: float = 3.0,
+    noise: float = 1e-3,
+    seed: int = 0,
+    duration: float | None = None,
+    perturbation_compensation: bool = True,
+    encoder_counts: int | None = ENCODER_COUNTS,
+    gains: Gains | None = None,
+    controller: ControllerSettings | None = None,
+    sensors: SensorSettings | None = None,
+    robot: Robot | None = None,
+    progress: bool = False,
+) -> Result:
+    """Run one of the paper's closed-loop experiments.
+
+    Parameters
+    ----------
+    scenario : {"square", "stabilise"} (alias "stabilize")
+    params : RobotParams, TOML path or None
+        The robot (robot.md's defaults when ``None``).
+    t_e : float
+        Time per edge of the square (s).
+    noise : float
+        Half-width of the uniform measurement noise (m or rad). ``0`` gives an
+        ideal sensor: no noise and no encoder quantisation.
+    seed : int
+        Seed of the measurement noise.
+    duration : float, optional
+        Length of the run (s); default 6 s (stabilise) or 3 + 4 t_e + 1 s (square).
+    perturbation_compensation : bool
+        Eq. (29) on or off.
+    encoder_counts : int or None
+        Encoder resolution (counts per turn) of the three joints; ``None`` for none.
+    gains, controller, sensors :
+        Override the controller's gains, the whole controller settings, or the
+        sensor settings (``sensors`` wins over ``noise``, ``seed``, ``encoder_counts``).
+    robot : Robot, optional
+        An already loaded robot (its parameters win over ``params``).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    Result
+    """
+    scenario = _ALIASES.get(scenario, scenario)
+    if noise == 0:
+        encoder_counts = None
+    options = SimulationOptions(
+        scenario, t_e, noise, seed, duration, perturbation_compensation, encoder_counts
+    )
+    _check_options(options)
+    if robot is None:
+        robot = load_robot(_resolve_params(params))
+    settings = controller or ControllerSettings(
+        gains=gains or Gains(),
+        perturbation_compensation=perturbation_compensation,
+        dt=options.dt,
+    )
+    sensor_settings = sensors or SensorSettings(
+        noise=noise, encoder_counts=encoder_counts, seed=seed
+    )
+    start_q9 = default_configuration()
+    trajectory = make_trajectory(options, start_q9)
+    plant = Plant(robot, dt=options.dt)
+    plant.reset(start_q9)
+    sensor = Sensors(sensor_settings, options.dt)
+    cascade = CascadeController(robot, settings)
+
+    n = int(round(options.resolved_duration() / options.dt))
+    log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
+    log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
+    bar = _progress(n, options, progress)
+    started = time.perf_counter()
+    for k in range(n + 1):
+        t = k * options.dt
+        q9, v9 = plant.q9, plant.v9
+        q_m, v_e = sensor(q9)
+        desired, rate, acceleration = trajectory(t)
+        out = cascade.step(q_m, v_e, desired, rate, acceleration)
+        row = {
+            "t": t,
+            "q": q9,
+            "v": v9,
+            "q_measured": q_m,
+            "v_estimated": v_e,
+            "q_p_desired": desired,
+            "roll_desired": out.attitude_desired[2:],
+            "attitude_desired": out.attitude_desired,
+            "thrusts": out.thrusts,
+            "torques": out.torques,
+            "rotor_forces_commanded": out.rotor_forces,
+            "q_p_error": q9[list(Q_P)] - desired,
+            "drone_rates": v9[[PHI1, PHI2]],
+            "loop_residual": plant.constraint_residual,
+        }
+        row["effector_error"] = float(np.hypot(*row["q_p_error"][:2]))
+        for name, value in row.items():
+            log[name][k] = value
+        if k < n:
+            saturation = plant.step(out.rotor_forces)
+            log["rotor_forces"][k] = plant.applied_rotor_forces
+            if saturation is not None:
+                log["saturated"][k, list(saturation.rotors)] = True
+        else:
+            log["rotor_forces"][k] = np.clip(
+                out.rotor_forces, robot.params.rotor_force_min, robot.params.rotor_force_max
+            )
+        if bar is not None and k % 100 == 0:
+            bar.update(min(100, n + 1 - k))
+    wall = time.perf_counter() - started
+    if bar is not None:
+        bar.close()
+    result = Result(options=options, params=robot.params, trajectory=trajectory, **log)
+    result.summary = summarize(result, wall_time=wall)
+    return result
+
+
+def _progress(n: int, options: SimulationOptions, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=n + 1, desc=f"{options.scenario}", unit="tick", unit_scale=True, leave=False)
+
+
+def _stats(values: np.ndarray, scale: float) -> dict[str, float]:
+    values = np.abs(values) * scale
+    return {
+        "final": float(values[-1]),
+        "rms": float(np.sqrt(np.mean(values**2))),
+        "max": float(values.max()),
+    }
+
+
+def summarize(result: Result, wall_time: float | None = None) -> dict:
+    """The run's summary: errors over the scenario's window, forces, rates, saturation."""
+    o = result.options
+    start, end = o.window()
+    window = (result.t >= start - 1e-9) & (result.t <= end + 1e-9)
+    sat_rows = np.flatnonzero(result.saturated.any(axis=1))
+    excess = result.rotor_forces_commanded - result.rotor_forces
+    forces = result.rotor_forces_commanded
+    summary = {
+        "scenario": o.scenario,
+        "duration_s": float(result.t[-1]),
+        "t_e_s": o.t_e if o.scenario == "square" else None,
+        "noise": o.noise,
+        "seed": int(o.seed),
+        "encoder_counts": o.encoder_counts,
+        "perturbation_compensation": o.perturbation_compensation,
+        "window_s": [start, end],
+        "effector_error_mm": _stats(result.effector_error[window], 1e3),
+        "phi_error_mrad": _stats(result.q_p_error[window, 2], 1e3),
+        "q21_error_mrad": _stats(result.q_p_error[window, 3], 1e3),
+        "lateral_x_mm": _stats(result.q[window, 0], 1e3),
+        "rotor_force_range_N": [float(forces[window].min()), float(forces[window].max())],
+        "rotor_force_range_whole_run_N": [float(forces.min()), float(forces.max())],
+        "max_roll_rate_rad_s": float(np.abs(result.drone_rates[window]).max()),
+        "saturation": {
+            "ticks": int(len(sat_rows)),
+            "first_time_s": float(result.t[sat_rows[0]]) if len(sat_rows) else None,
+            "last_time_s": float(result.t[sat_rows[-1]]) if len(sat_rows) else None,
+            "worst_excess_N": float(np.abs(excess).max()),
+            "ticks_in_window": int(np.count_nonzero(result.saturated[window].any(axis=1))),
+        },
+        "max_loop_residual": float(result.loop_residual.max()),
+        "min_singularity_margin": float(np.abs(np.sin(result.q[:, 6])).min()),
+        "singularity_threshold": SINGULARITY_THRESHOLD,
+    }
+    if wall_time is not None:
+        summary["wall_time_s"] = wall_time
+        summary["real_time_factor"] = float(result.t[-1] / wall_time) if wall_time > 0 else None
+    return summary
+
+
+def summary_table(summary: dict) -> str:
+    """The summary as a plain-text table for the terminal."""
+    lines = [
+        f"{summary['scenario']} (window {summary['window_s'][0]:g}–{summary['window_s'][1]:g} s)"
+    ]
+    lines.append(f"{'':24s}{'final':>10s}{'RMS':>10s}{'max':>10s}")
+    for key, label in (
+        ("effector_error_mm", "effector (y, z) (mm)"),
+        ("phi_error_mrad", "φ error (mrad)"),
+        ("q21_error_mrad", "q21 error (mrad)"),
+        ("lateral_x_mm", "lateral x (mm)"),
+    ):
+        s = summary[key]
+        lines.append(f"{label:24s}{s['final']:10.4g}{s['rms']:10.4g}{s['max']:10.4g}")
+    lo, hi = summary["rotor_force_range_N"]
+    lines.append(f"{'rotor forces (N)':24s}{lo:10.3f} to {hi:.3f}")
+    lines.append(f"{'max drone roll rate':24s}{summary['max_roll_rate_rad_s']:10.3f} rad/s")
+    sat = summary["saturation"]
+    if sat["ticks"]:
+        lines.append(
+            f"{'rotor clipping':24s}{sat['ticks']:10d} ticks, {sat['first_time_s']:.3f}–"
+            f"{sat['last_time_s']:.3f} s, worst {sat['worst_excess_N']:.3f} N"
+        )
+    else:
+        lines.append(f"{'rotor clipping':24s}{'none':>10s}")
+    if "real_time_factor" in summary:
+        lines.append(
+            f"{'wall time':24s}{summary['wall_time_s']:10.2f} s "
+            f"({summary['real_time_factor']:.2f}× real time)"
+        )
+    return "\n".join(lines)
+
+
+def options_dict(options: SimulationOptions) -> dict:
+    """The options as a plain dict (for JSON)."""
+    return asdict(options)
+
+
+__all__ = [
+    "LOG_COLUMNS",
+    "Result",
+    "SCENARIOS",
+    "SimulationError",
+    "SimulationOptions",
+    "simulate",
+    "summarize",
+    "summary_table",
+]
