@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/flypar model --out $(OUT)
+	$(BIN)/flypar square --out $(OUT)/square
 
 test: $(STAMP)
 	$(BIN)/ruff check flypar tests bench

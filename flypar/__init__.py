@@ -22,6 +22,7 @@ from .errors import (
 from .model import COORDINATES, Robot, default_configuration, load_robot
 from .params import RobotParams
 from .plant import Plant
+from .sim import Result, simulate
 
 __version__ = "0.1.0"
 
@@ -32,6 +33,7 @@ __all__ = [
     "InputError",
     "ParameterError",
     "Plant",
+    "Result",
     "ResourceError",
     "Robot",
     "RobotParams",
@@ -40,4 +42,5 @@ __all__ = [
     "default_configuration",
     "hover_equilibrium",
     "load_robot",
+    "simulate",
 ]

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .allocation import wrenches_to_rotor_forces
+from .allocation import mixer_matrix, wrenches_to_rotor_forces
 from .dynamics import total_mass
 from .errors import InputError
 from .evaluator import ModelEvaluator
@@ -113,6 +113,8 @@ class ControlOutput:
     """(4,) [f_u1; f_u2] (N), eq. (22)."""
     com: np.ndarray
     """(2,) x_G (m) and ẋ_G (m/s)."""
+    predicted_acceleration: np.ndarray
+    """(9,) q̈9 the model predicts under the rotor forces clipped to their limits (eq. 15)."""
 
 
 class CascadeController:
@@ -129,6 +131,8 @@ class CascadeController:
         self._total_mass = total_mass(robot)
         self._drone_mass = robot.params.drone_mass
         self._offsets = np.array(robot.params.offsets)
+        self._mixer = mixer_matrix(robot.params)
+        self._limits = (robot.params.rotor_force_min, robot.params.rotor_force_max)
         self._attitude_derivative = FilteredDerivative(
             s.derivative_filter_order, s.derivative_cutoff_hz, s.dt, 4, second=True
         )
@@ -187,6 +191,10 @@ class CascadeController:
         tau = terms.A_tau_pinv @ rhs
 
         rotor_forces = wrenches_to_rotor_forces(self.robot.params, f, tau)
+        # eq. (15) under what the rotors will really give: for the state estimator
+        wrench = np.clip(rotor_forces, *self._limits).reshape(2, 4) @ self._mixer.T
+        generalized = terms.J_f.T @ wrench[:, 0] + terms.J_tau.T @ wrench[:, 1:].ravel()
+        predicted = terms.M_llt.solve(generalized - terms.c)
         return ControlOutput(
             rotor_forces=rotor_forces,
             thrusts=f,
@@ -198,4 +206,5 @@ class CascadeController:
             u_a=u_a,
             chain_forces=f_u,
             com=np.array([terms.x_G, terms.vx_G]),
+            predicted_acceleration=predicted,
         )

@@ -42,6 +42,8 @@ class TickTerms:
     """(4, 6) eq. (17)."""
     A_tau_pinv: np.ndarray
     """(6, 4) minimum-norm pseudo-inverse ``A_τᵀ (A_τ A_τᵀ)⁻¹`` (eq. 28)."""
+    M_llt: eigenpy.LLT
+    """Cholesky factorisation of M (9, 9), eq. (14): ``M_llt.solve(b)`` is M⁻¹ b."""
     x_G: float
     """CoM along x (m)."""
     vx_G: float
@@ -207,6 +209,7 @@ class ModelEvaluator:
             M_inv_a=M_inv_a,
             A_tau=A_tau,
             A_tau_pinv=A_tau_pinv,
+            M_llt=self._llt9,
             x_G=float(data.com[0][0]),
             vx_G=float(data.vcom[0][0]),
         )

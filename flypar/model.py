@@ -40,6 +40,8 @@ if TYPE_CHECKING:
 COORDINATES = ("x", "y", "z", "psi", "theta", "phi", "q21", "phi1", "phi2")
 #: Index of each paper coordinate in q9.
 X, Y, Z, PSI, THETA, PHI, Q21, PHI1, PHI2 = range(9)
+_IDENTITY_XYZQUAT = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+
 #: Planar passive-chain coordinates q_p = [y, z, φ, q21] (indices into q9).
 Q_P = (Y, Z, PHI, Q21)
 #: Attitude coordinates q_a = [ψ, θ, φ1, φ2] (indices into q9).
@@ -115,6 +117,7 @@ class Robot:
         self.frame_ids = {
             name: m.getFrameId(name) for name in ("tool", "drone1_com", "drone2_com", *CUT_FRAMES)
         }
+        self._cut_ids = tuple(self.frame_ids[name] for name in CUT_FRAMES)
         cut_a, cut_b = (m.frames[self.frame_ids[name]] for name in CUT_FRAMES)
         weld = pin.RigidConstraintModel(
             pin.ContactType.CONTACT_6D,
@@ -195,13 +198,13 @@ class Robot:
         i, model, data = self.idx, self.model, self.data
         ff2_q, ff2_v = slice(i.drone2_q, i.drone2_q + 7), slice(i.drone2_v, i.drone2_v + 6)
         # Drone 2 at rest at the identity: then link2_tip's placement is the one in its frame.
-        q[ff2_q] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        q[ff2_q] = _IDENTITY_XYZQUAT
         if v is None:
             pin.forwardKinematics(model, data, q)
         else:
             v[ff2_v] = 0.0
             pin.forwardKinematics(model, data, q, v)
-        cut_id, tip_id = (self.frame_ids[name] for name in CUT_FRAMES)
+        cut_id, tip_id = self._cut_ids
         cut = pin.updateFramePlacement(model, data, cut_id)
         tip_in_drone2 = pin.updateFramePlacement(model, data, tip_id)
         q[ff2_q] = pin.SE3ToXYZQUAT(cut * tip_in_drone2.inverse())
@@ -297,13 +300,14 @@ class Robot:
 
     def constraint_residual(self, q: ArrayLike) -> float:
         """Loop-closure error at Pinocchio's ``q``: max |log6(cut_a⁻¹ cut_b)| (m, rad)."""
-        q = as_vector(q, self.nq, "q")
+        return self._residual(as_vector(q, self.nq, "q"))
+
+    def _residual(self, q: np.ndarray) -> float:
+        """:meth:`constraint_residual` without the input check (hot path)."""
         pin.forwardKinematics(self.model, self.data, q)
-        cut_a, cut_b = (
-            pin.updateFramePlacement(self.model, self.data, self.frame_ids[name])
-            for name in CUT_FRAMES
-        )
-        return float(np.max(np.abs(pin.log6(cut_a.actInv(cut_b)).vector)))
+        cut_a = pin.updateFramePlacement(self.model, self.data, self._cut_ids[0])
+        cut_b = pin.updateFramePlacement(self.model, self.data, self._cut_ids[1])
+        return float(np.abs(pin.log6(cut_a.actInv(cut_b)).vector).max())
 
     # -- kinematics (paper §2), see flypar.kinematics ------------------------
     def joint_positions(self, q9: ArrayLike) -> dict[str, np.ndarray]:

@@ -16,7 +16,8 @@ Integration
     Fixed step, on the Lie group: a Munthe-Kaas Runge–Kutta method (``"rk4"``,
     the default) whose stages move the configuration with ``pin.integrate`` and
     whose position increments are corrected by the inverse of the exponential's
-    differential, from ``pin.dIntegrate``. This keeps fourth order on the
+    differential (``pin.dIntegrate``; on the free-flyer that is ``Jexp6``, whose
+    inverse is ``Jlog6(exp6(θ))``). This keeps fourth order on the
     free-flyer's SE(3); combining RK4 stages directly with ``pin.integrate``
     (``"rk4-naive"``) is only second order. ``"rk2"`` (Munthe-Kaas midpoint) and
     ``"euler"`` (semi-implicit Euler) are there for comparison. See
@@ -29,13 +30,14 @@ Inputs
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .allocation import Saturation, clip_rotor_forces, rotor_forces_to_wrenches
+from .allocation import Saturation, mixer_matrix
 from .errors import InputError, SimulationError
 from .model import Robot
 from .validation import as_vector
@@ -109,7 +111,12 @@ class Plant:
         i = robot.idx
         self._independent = np.r_[i.root_v : i.root_v + 6, [i.joint1_v, i.joint3_v, i.joint2_v]]
         self._ff2 = slice(i.drone2_v, i.drone2_v + 6)
+        self._root = slice(0, 6)  # B1's free-flyer in the independent velocity (9,)
         self._drone1_frame = robot.frame_ids["drone1_com"]
+        p = robot.params
+        self._mixer = mixer_matrix(p)
+        self._limits = (p.rotor_force_min, p.rotor_force_max)
+        self._step = np.zeros(self.model.nv)
         self.saturations: list[Saturation] = []
         self.applied_rotor_forces = np.zeros(8)
         self.reset(_default_q9())
@@ -181,20 +188,23 @@ class Plant:
 
     def _stage(self, q0: np.ndarray, theta: np.ndarray, v_ind: np.ndarray):
         """Configuration q0 ⊕ θ and velocity of independent parts ``v_ind``, loop closed."""
-        step = np.zeros(self.model.nv)
+        step = self._step
         step[self._independent] = theta
         q = pin.integrate(self.model, q0, step)
         v = np.zeros(self.model.nv)
         v[self._independent] = v_ind
         return self.robot.close_loop(q, v)
 
-    def _dexp_inverse(self, q0: np.ndarray, theta: np.ndarray, v_ind: np.ndarray) -> np.ndarray:
-        """θ̇ with q(θ) = q0 ⊕ θ moving at body velocity ``v_ind``: dIntegrate⁻¹ v."""
-        step = np.zeros(self.model.nv)
-        step[self._independent] = theta
-        J = pin.dIntegrate(self.model, q0, step, pin.ArgumentPosition.ARG1)
-        ind = self._independent
-        return np.linalg.solve(J[np.ix_(ind, ind)], v_ind)
+    def _dexp_inverse(self, theta: np.ndarray, v_ind: np.ndarray) -> np.ndarray:
+        """θ̇ such that q0 ⊕ θ moves at body velocity ``v_ind``: dIntegrate(q0, θ)⁻¹ v.
+
+        On the free-flyer ``dIntegrate`` is ``Jexp6(θ)``, whose inverse is
+        ``Jlog6(exp6(θ))``; on the revolute joints it is the identity.
+        """
+        rate = v_ind.copy()
+        root = self._root
+        rate[root] = pin.Jlog6(pin.exp6(theta[root])) @ v_ind[root]
+        return rate
 
     def _advance(self, h: float, wrenches: np.ndarray) -> None:
         ind, scheme = self._independent, self.settings.scheme
@@ -208,24 +218,24 @@ class Plant:
             half = 0.5 * h * u0
             q2, v2 = self._stage(q0, half, u0 + 0.5 * h * a1)
             a2 = self.acceleration(q2, v2, wrenches)[ind]
-            theta = h * self._dexp_inverse(q0, half, v2[ind])
+            theta = h * self._dexp_inverse(half, v2[ind])
             u = u0 + h * a2
         else:  # RK4, Munthe-Kaas (or naive: no dexp⁻¹ correction)
             naive = scheme == "rk4-naive"
             k1 = u0
             q2, v2 = self._stage(q0, 0.5 * h * k1, u0 + 0.5 * h * a1)
             a2 = self.acceleration(q2, v2, wrenches)[ind]
-            k2 = v2[ind] if naive else self._dexp_inverse(q0, 0.5 * h * k1, v2[ind])
+            k2 = v2[ind] if naive else self._dexp_inverse(0.5 * h * k1, v2[ind])
             q3, v3 = self._stage(q0, 0.5 * h * k2, u0 + 0.5 * h * a2)
             a3 = self.acceleration(q3, v3, wrenches)[ind]
-            k3 = v3[ind] if naive else self._dexp_inverse(q0, 0.5 * h * k2, v3[ind])
+            k3 = v3[ind] if naive else self._dexp_inverse(0.5 * h * k2, v3[ind])
             q4, v4 = self._stage(q0, h * k3, u0 + h * a3)
             a4 = self.acceleration(q4, v4, wrenches)[ind]
-            k4 = v4[ind] if naive else self._dexp_inverse(q0, h * k3, v4[ind])
+            k4 = v4[ind] if naive else self._dexp_inverse(h * k3, v4[ind])
             theta = h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
             u = u0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         q, v = self._stage(q0, theta, u)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not math.isfinite(q.sum() + v.sum()):
             raise SimulationError("the plant's state became NaN or infinite", self.time)
         self._q, self._v = q, v
         self.time += h
@@ -255,13 +265,16 @@ class Plant:
         if (rotor_forces is None) == (wrenches is None):
             raise InputError("give either rotor_forces (8,) or wrenches (2, 6), not both or none")
         if rotor_forces is not None:
-            applied, excess = clip_rotor_forces(self.robot.params, rotor_forces)
-            if np.any(excess):
+            commanded = as_vector(rotor_forces, 8, "rotor_forces")
+            applied = np.clip(commanded, *self._limits)
+            excess = commanded - applied
+            if excess.any():
                 rotors = tuple(int(k) for k in np.flatnonzero(excess))
                 saturation = Saturation(self.time, rotors, excess)
                 self.saturations.append(saturation)
             self.applied_rotor_forces = applied
-            w = rotor_forces_to_wrenches(self.robot.params, applied)
+            w = np.zeros((2, 6))
+            w[:, 2:] = applied.reshape(2, 4) @ self._mixer.T  # see allocation.py
         else:
             w = np.asarray(wrenches, dtype=float)
             if w.shape != (2, 6) or not np.all(np.isfinite(w)):
@@ -269,7 +282,7 @@ class Plant:
         h = self.settings.dt / self.settings.substeps
         for _ in range(self.settings.substeps):
             self._advance(h, w)
-        residual = self.constraint_residual
+        residual = self.robot._residual(self._q)
         if residual > RESIDUAL_BOUND:
             raise SimulationError(
                 f"loop-closure residual {residual:.3g} exceeds {RESIDUAL_BOUND:g}", self.time

@@ -1,12 +1,10 @@
-"""Measurement model (paper §5.1): noisy pose, quantised encoders, estimated velocities.
+"""Measurement model (paper §5.1): noisy pose, quantised encoders.
 
 The full q9 is measured: the three joint angles (① φ1 − φ, ③ q21, ② φ2 − φ − q21)
 by encoders of ``encoder_counts`` counts per turn, then every coordinate gets a
-uniform noise in ``[−noise, noise]`` (m or rad). Velocities are never read from
-the plant: they are estimated from the measured q9 by a backward difference
-filtered with a low-pass Butterworth filter (``velocity_filter_order``, cut-off
-``velocity_cutoff_hz``). With ``noise = 0`` and ``encoder_counts = None`` the
-measurement is exact (velocities are still estimated).
+uniform noise in ``[−noise, noise]`` (m or rad), drawn from a generator seeded
+with ``seed``. With ``noise = 0`` and ``encoder_counts = None`` the measurement is
+exact. Velocities are never measured: :mod:`flypar.estimator` estimates them.
 """
 
 from __future__ import annotations
@@ -16,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
-from .filters import FilteredDerivative
 from .model import PHI, PHI1, PHI2, Q21
 
 #: Default encoder resolution (counts per turn).
@@ -31,11 +28,6 @@ class SensorSettings:
     """Half-width of the uniform noise on every coordinate (m or rad)."""
     encoder_counts: int | None = ENCODER_COUNTS
     """Counts per turn of the joint encoders; ``None`` for no quantisation."""
-    velocity_filter_order: int = 2
-    velocity_cutoff_hz: float = 10.0
-    """Cut-off of the velocity estimate of the effector pose and q21 (Hz): the slow loops."""
-    roll_velocity_cutoff_hz: float = 10.0
-    """Cut-off of the velocity estimate of the drone rolls φ1, φ2 (Hz): the fast loop."""
     seed: int = 0
     """Seed of the noise generator: the same seed gives the same noise."""
 
@@ -51,19 +43,11 @@ class SensorSettings:
 
 
 class Sensors:
-    """Measures the plant's q9 and estimates v9 from the measurements, tick by tick."""
+    """Measures the plant's q9, tick by tick (one seeded noise generator per instance)."""
 
-    def __init__(self, settings: SensorSettings, dt: float) -> None:
+    def __init__(self, settings: SensorSettings) -> None:
         self.settings = settings
-        self.dt = dt
         self._rng = np.random.default_rng(settings.seed)
-        self._derivative = FilteredDerivative(
-            settings.velocity_filter_order, settings.velocity_cutoff_hz, dt, 7
-        )
-        self._roll_derivative = FilteredDerivative(
-            settings.velocity_filter_order, settings.roll_velocity_cutoff_hz, dt, 2
-        )
-        self._started = False
 
     def measure(self, q9_true: np.ndarray) -> np.ndarray:
         """One measurement of q9 (9,): quantised joint angles, then uniform noise."""
@@ -80,13 +64,3 @@ class Sensors:
         if s.noise > 0.0:
             q9 += self._rng.uniform(-s.noise, s.noise, 9)
         return q9
-
-    def __call__(self, q9_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(measured q9, estimated v9) at this tick."""
-        q9 = self.measure(q9_true)
-        if not self._started:  # at rest at the first sample
-            self._derivative.reset(q9[:7])
-            self._roll_derivative.reset(q9[7:])
-            self._started = True
-        v9 = np.concatenate([self._derivative(q9[:7])[0], self._roll_derivative(q9[7:])[0]])
-        return q9, v9

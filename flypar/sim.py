@@ -19,6 +19,7 @@ import numpy as np
 
 from .control import CascadeController, ControllerSettings, Gains
 from .errors import InputError, ParameterError, SimulationError
+from .estimator import EstimatorSettings, StateEstimator
 from .kinematics import SINGULARITY_THRESHOLD
 from .model import PHI1, PHI2, Q_P, Robot, default_configuration, load_robot
 from .params import RobotParams
@@ -39,6 +40,7 @@ LOG_COLUMNS = {
     "q": ((9,), "m, rad", "true q9 = [x, y, z, ψ, θ, φ, q21, φ1, φ2] of the plant"),
     "v": ((9,), "m/s, rad/s", "true dq9/dt"),
     "q_measured": ((9,), "m, rad", "q9 as measured (noise, quantisation)"),
+    "q_estimated": ((9,), "m, rad", "q9 as estimated from the measurements"),
     "v_estimated": ((9,), "m/s, rad/s", "dq9/dt as estimated from the measurements"),
     "q_p_desired": ((4,), "m, rad", "desired [y, z, φ, q21]"),
     "roll_desired": ((2,), "rad", "desired drone rolls u_φ1, u_φ2 (eq. 25)"),
@@ -102,6 +104,7 @@ class Result:
     q: np.ndarray
     v: np.ndarray
     q_measured: np.ndarray
+    q_estimated: np.ndarray
     v_estimated: np.ndarray
     q_p_desired: np.ndarray
     roll_desired: np.ndarray
@@ -183,6 +186,7 @@ def simulate(
     gains: Gains | None = None,
     controller: ControllerSettings | None = None,
     sensors: SensorSettings | None = None,
+    estimator: EstimatorSettings | None = None,
     robot: Robot | None = None,
     progress: bool = False,
 ) -> Result:
@@ -206,9 +210,10 @@ def simulate(
         Eq. (29) on or off.
     encoder_counts : int or None
         Encoder resolution (counts per turn) of the three joints; ``None`` for none.
-    gains, controller, sensors :
-        Override the controller's gains, the whole controller settings, or the
-        sensor settings (``sensors`` wins over ``noise``, ``seed``, ``encoder_counts``).
+    gains, controller, sensors, estimator :
+        Override the controller's gains, the whole controller settings, the
+        sensor settings (``sensors`` wins over ``noise``, ``seed``, ``encoder_counts``)
+        or the state estimator's tuning.
     robot : Robot, optional
         An already loaded robot (its parameters win over ``params``).
     progress : bool
@@ -239,8 +244,10 @@ def simulate(
     trajectory = make_trajectory(options, start_q9)
     plant = Plant(robot, dt=options.dt)
     plant.reset(start_q9)
-    sensor = Sensors(sensor_settings, options.dt)
+    sensor = Sensors(sensor_settings)
+    observer = StateEstimator(sensor_settings, options.dt, estimator)
     cascade = CascadeController(robot, settings)
+    predicted = None
 
     n = int(round(options.resolved_duration() / options.dt))
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
@@ -250,14 +257,17 @@ def simulate(
     for k in range(n + 1):
         t = k * options.dt
         q9, v9 = plant.q9, plant.v9
-        q_m, v_e = sensor(q9)
+        q_m = sensor.measure(q9)
+        q_e, v_e = observer.update(q_m, predicted)
         desired, rate, acceleration = trajectory(t)
-        out = cascade.step(q_m, v_e, desired, rate, acceleration)
+        out = cascade.step(q_e, v_e, desired, rate, acceleration)
+        predicted = out.predicted_acceleration
         row = {
             "t": t,
             "q": q9,
             "v": v9,
             "q_measured": q_m,
+            "q_estimated": q_e,
             "v_estimated": v_e,
             "q_p_desired": desired,
             "roll_desired": out.attitude_desired[2:],
@@ -313,6 +323,9 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
     o = result.options
     start, end = o.window()
     window = (result.t >= start - 1e-9) & (result.t <= end + 1e-9)
+    if not window.any():  # a run shorter than the scenario's window: use all of it
+        start, end = 0.0, float(result.t[-1])
+        window = np.ones(len(result.t), dtype=bool)
     sat_rows = np.flatnonzero(result.saturated.any(axis=1))
     excess = result.rotor_forces_commanded - result.rotor_forces
     forces = result.rotor_forces_commanded
