@@ -28,3 +28,8 @@ urdf: $(STAMP)
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache *.egg-info
+
+bench: $(STAMP)
+	cd bench && $(abspath $(BIN))/python control_tick.py
+	cd bench && $(abspath $(BIN))/python plant_step.py
+	cd bench && $(abspath $(BIN))/python scenario.py --profile

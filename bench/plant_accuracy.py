@@ -45,10 +45,17 @@ def measure(robot, scheme: str, substeps: int, duration: float) -> dict:
     }
 
 
-def run(duration: float = 5.0, substeps=(1, 2, 4), schemes=tuple(SCHEMES), out=None) -> list:
+def run(duration=5.0, substeps=(1, 2, 4), schemes=tuple(SCHEMES), out=None, quiet=False) -> list:
     """Measure every scheme × substep count; print a Markdown table; return the rows."""
     robot = flypar.load_robot()
     rows = [measure(robot, s, n, duration) for s in schemes for n in substeps]
+    if out is not None:
+        import json
+
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "plant_accuracy.json").write_text(json.dumps(rows, indent=2))
+    if quiet:
+        return rows
     print(f"free fall, {duration:g} s, dt = 1 ms")
     print("| scheme | substeps | energy drift (J) | relative | max residual | µs per 1 ms |")
     print("| --- | ---: | ---: | ---: | ---: | ---: |")
@@ -57,11 +64,6 @@ def run(duration: float = 5.0, substeps=(1, 2, 4), schemes=tuple(SCHEMES), out=N
             f"| {r['scheme']} | {r['substeps']} | {r['energy_drift_J']:.2e} | "
             f"{r['relative_drift']:.1e} | {r['max_residual']:.1e} | {r['wall_us_per_ms']:.0f} |"
         )
-    if out is not None:
-        import json
-
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "plant_accuracy.json").write_text(json.dumps(rows, indent=2))
     return rows
 
 

@@ -73,19 +73,31 @@ def _non_negative(text: str) -> float:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .errors import DivergenceError
     from .sim import simulate, summary_table
 
     scenario = "stabilise" if args.command in ("stabilise", "stabilize") else "square"
-    result = simulate(
-        scenario,
-        params=_load_params(args),
-        t_e=args.te,
-        noise=args.noise,
-        seed=args.seed,
-        duration=args.duration,
-        perturbation_compensation=not args.no_perturbation_compensation,
-        progress=not args.quiet,
-    )
+    try:
+        result = simulate(
+            scenario,
+            params=_load_params(args),
+            t_e=args.te,
+            noise=args.noise,
+            seed=args.seed,
+            duration=args.duration,
+            perturbation_compensation=not args.no_perturbation_compensation,
+            progress=not args.quiet,
+        )
+    except DivergenceError as exc:
+        print(f"flypar {args.command}: {exc}", file=sys.stderr)
+        if exc.result is not None:
+            paths = exc.result.save(args.out)
+            print(
+                f"wrote the partial run ({', '.join(sorted(p.name for p in paths.values()))}) "
+                f"to {args.out}/",
+                file=sys.stderr,
+            )
+        return 1
     print(summary_table(result.summary))
     paths = result.save(args.out)
     print(f"wrote {', '.join(sorted(p.name for p in paths.values()))} to {args.out}/")
@@ -135,6 +147,46 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _noise_list(text: str) -> list[float]:
+    values = [_non_negative(part) for part in text.split(",") if part.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("give at least one noise level, e.g. 1e-3,1e-2")
+    return values
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import markdown, sweep
+
+    result = sweep(
+        args.noise,
+        args.seeds,
+        t_e=args.te,
+        duration=args.duration,
+        params=_load_params(args) if args.params else None,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        out=args.out,
+        progress=not args.quiet,
+    )
+    print(markdown(result.table), end="")
+    print(f"wrote {', '.join(sorted(p.name for p in result.paths.values()))} to {args.out}/")
+    if result.interrupted:
+        done = len(result.runs)
+        print(f"flypar sweep: interrupted; kept the {done} finished runs", file=sys.stderr)
+        return 130
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flypar`` command."""
     parser = argparse.ArgumentParser(
@@ -150,6 +202,35 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_run_flags(p, "stabilise")
     p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("sweep", help="Monte Carlo robustness: the square for noise levels × seeds")
+    _add_params(p)
+    p.add_argument(
+        "--noise",
+        type=_noise_list,
+        default=[1e-3, 3e-3, 1e-2],
+        metavar="LIST",
+        help="comma-separated noise half-widths (default 1e-3,3e-3,1e-2)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=_count,
+        default=20,
+        metavar="N",
+        help="seeds 0 … N−1 per noise level (default 20)",
+    )
+    p.add_argument(
+        "--te", type=_positive, default=3.0, metavar="S", help="time per edge (s, default 3)"
+    )
+    p.add_argument("--duration", type=_positive, metavar="S", help="shorten every run (s)")
+    p.add_argument(
+        "--workers", type=_count, metavar="N", help="local processes (default: one per core)"
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786"
+    )
+    p.add_argument("--out", metavar="DIR", default="out/sweep", help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
     p = sub.add_parser("model", help="print the robot's summary and draw its default pose")
     _add_params(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")

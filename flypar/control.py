@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .allocation import mixer_matrix, wrenches_to_rotor_forces
+from .allocation import mixer_matrix
 from .dynamics import total_mass
 from .errors import InputError
 from .evaluator import ModelEvaluator
@@ -132,7 +132,10 @@ class CascadeController:
         self._drone_mass = robot.params.drone_mass
         self._offsets = np.array(robot.params.offsets)
         self._mixer = mixer_matrix(robot.params)
+        self._mixer_inverse = np.linalg.inv(self._mixer)
         self._limits = (robot.params.rotor_force_min, robot.params.rotor_force_max)
+        self._q_p, self._q_a, self._rolls = list(Q_P), list(Q_A), [PHI1, PHI2]
+        self._fy, self._fz = [0, 2], [1, 3]  # rows of f_u: each drone's y and z force
         self._attitude_derivative = FilteredDerivative(
             s.derivative_filter_order, s.derivative_cutoff_hz, s.dt, 4, second=True
         )
@@ -156,45 +159,13 @@ class CascadeController:
         q_p_d = as_vector(q_p_desired, 4, "q_p_desired")
         qd_p_d = as_vector(qd_p_desired, 4, "qd_p_desired")
         qdd_p_d = as_vector(qdd_p_desired, 4, "qdd_p_desired")
-        comp = self.settings.perturbation_compensation
-        terms = self.evaluator.tick_terms(q9, v9)
-
-        # 1. passive-chain loop: eq. (21), (11), (22), (25)
-        e_p = q9[list(Q_P)] - q_p_d
-        ed_p = v9[list(Q_P)] - qd_p_d
-        u_p = qdd_p_d - self._kp_p * e_p - self._kd_p * ed_p  # eq. (21)
-        f_u = terms.M_t @ u_p + terms.c_t  # eq. (22), lower line
-        rolls = q9[[PHI1, PHI2]]
-        f = -np.sin(rolls) * f_u[[0, 2]] + np.cos(rolls) * f_u[[1, 3]]  # eq. (22)
-        u_phi = np.arctan2(-f_u[[0, 2]], f_u[[1, 3]])  # eq. (25), corrected
-
-        # 2. lateral loop: eq. (19)-(20), corrected: m_t multiplies
-        vertical = np.cos(rolls) @ f
-        u_theta = self._total_mass * (-self._kp_x * terms.x_G - self._kd_x * terms.vx_G) / vertical
-
-        # 3. attitude loop: eq. (27)
+        terms = self.evaluator.tick_terms(q9, v9)  # Pinocchio, at the measured state
+        u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d)
+        u_theta = self.lateral_loop(terms, q9, f)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
-        if not self._started:
-            self._attitude_derivative.reset(q_a_d)
-            self._started = True
-        qd_a_d, qdd_a_d = self._attitude_derivative(q_a_d)
-        e_a = q9[list(Q_A)] - q_a_d
-        ed_a = v9[list(Q_A)] - qd_a_d
-        u_a = qdd_a_d - self._kp_a * e_a - self._kd_a * ed_a  # eq. (27)
-
-        # 4. perturbation handling: eq. (29)
-        if comp:
-            f = f + self._drone_mass * self._offsets * u_a[2:]
-
-        # eq. (28): minimum-norm torques
-        rhs = u_a + terms.M_inv_a @ (terms.c - terms.J_f.T @ f)
-        tau = terms.A_tau_pinv @ rhs
-
-        rotor_forces = wrenches_to_rotor_forces(self.robot.params, f, tau)
-        # eq. (15) under what the rotors will really give: for the state estimator
-        wrench = np.clip(rotor_forces, *self._limits).reshape(2, 4) @ self._mixer.T
-        generalized = terms.J_f.T @ wrench[:, 0] + terms.J_tau.T @ wrench[:, 1:].ravel()
-        predicted = terms.M_llt.solve(generalized - terms.c)
+        qd_a_d, qdd_a_d = self.attitude_filters(q_a_d)
+        u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f)
+        rotor_forces, predicted = self.allocate(terms, f, tau)
         return ControlOutput(
             rotor_forces=rotor_forces,
             thrusts=f,
@@ -208,3 +179,46 @@ class CascadeController:
             com=np.array([terms.x_G, terms.vx_G]),
             predicted_acceleration=predicted,
         )
+
+    # -- the stages of one tick (unchecked; called by step) ------------------
+    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d):
+        """Eq. (21), (22), (25): (u_p (4,), f_u (4,), thrusts f (2,), desired rolls (2,))."""
+        e_p = q9[self._q_p] - q_p_d
+        ed_p = v9[self._q_p] - qd_p_d
+        u_p = qdd_p_d - self._kp_p * e_p - self._kd_p * ed_p  # eq. (21)
+        f_u = terms.M_t @ u_p + terms.c_t  # eq. (22), lower line
+        rolls = q9[self._rolls]
+        f = -np.sin(rolls) * f_u[self._fy] + np.cos(rolls) * f_u[self._fz]  # eq. (22)
+        u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
+        return u_p, f_u, f, u_phi
+
+    def lateral_loop(self, terms, q9, f) -> float:
+        """Eq. (19)-(20), corrected (m_t multiplies): the desired pitch u_θ (rad)."""
+        vertical = np.cos(q9[self._rolls]) @ f
+        return self._total_mass * (-self._kp_x * terms.x_G - self._kd_x * terms.vx_G) / vertical
+
+    def attitude_filters(self, q_a_d):
+        """Filtered first and second time derivatives of q_a^d (§5.1), each (4,)."""
+        if not self._started:
+            self._attitude_derivative.reset(q_a_d)
+            self._started = True
+        return self._attitude_derivative(q_a_d)
+
+    def attitude_loop(self, terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f):
+        """Eq. (27), (29), (28): (u_a (4,), thrusts f (2,), torques τ (6,))."""
+        e_a = q9[self._q_a] - q_a_d
+        ed_a = v9[self._q_a] - qd_a_d
+        u_a = qdd_a_d - self._kp_a * e_a - self._kd_a * ed_a  # eq. (27)
+        if self.settings.perturbation_compensation:
+            f = f + self._drone_mass * self._offsets * u_a[2:]  # eq. (29)
+        rhs = u_a + terms.M_inv_a @ (terms.c - terms.J_f.T @ f)
+        return u_a, f, terms.A_tau_pinv @ rhs  # eq. (28), minimum-norm
+
+    def allocate(self, terms, f, tau):
+        """Rotor forces (8,) of (f, τ) by the mixer's inverse, and the model's q̈9 (9,)
+        under those forces clipped to the limits (eq. 15), for the state estimator."""
+        body = np.array([[f[0], tau[0], tau[1], tau[2]], [f[1], tau[3], tau[4], tau[5]]])
+        rotor_forces = (body @ self._mixer_inverse.T).ravel()
+        wrench = np.clip(rotor_forces, *self._limits).reshape(2, 4) @ self._mixer.T
+        generalized = terms.J_f.T @ wrench[:, 0] + terms.J_tau.T @ wrench[:, 1:].ravel()
+        return rotor_forces, terms.M_llt.solve(generalized - terms.c)

@@ -54,3 +54,37 @@ class SimulationError(FlyparError, RuntimeError):
         self.time = time
         prefix = "" if time is None else f"t = {time:.4f} s: "
         super().__init__(prefix + message)
+
+
+class TrajectoryError(FlyparError, ValueError):
+    """A desired trajectory is unsafe: near a Type-2 singularity, or the drones would collide.
+
+    Attributes
+    ----------
+    time : float
+        The first time (s) along the trajectory where it happens.
+    value : float
+        The offending value (|sin q21|, or the distance between the drones in m).
+    """
+
+    def __init__(self, message: str, time: float, value: float) -> None:
+        self.time = time
+        self.value = value
+        super().__init__(f"t = {time:.3f} s: {message}")
+
+
+class DivergenceError(SimulationError):
+    """A closed-loop run diverged and was stopped; ``result`` holds the log up to then.
+
+    Attributes
+    ----------
+    reason : str
+        ``"nan"``, ``"loop_residual"``, ``"tracking_error"`` or ``"singularity"``.
+    result : flypar.Result or None
+        The run up to the last complete tick, with ``summary["diverged"]`` set.
+    """
+
+    def __init__(self, message: str, time: float, reason: str, result=None) -> None:
+        self.reason = reason
+        self.result = result
+        super().__init__(message, time)

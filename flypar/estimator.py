@@ -45,21 +45,16 @@ class EstimatorSettings:
 
 
 def steady_state_gain(dt: float, measurement_std: float, process_std: float) -> np.ndarray:
-    """Kalman gain (2,) of the double integrator with white acceleration noise, at steady state."""
-    F = np.array([[1.0, dt], [0.0, 1.0]])
-    G = np.array([0.5 * dt * dt, dt])
-    Q = process_std**2 * np.outer(G, G)
-    R = max(measurement_std, 1e-9) ** 2
-    P = np.eye(2)
-    gain = np.zeros(2)
-    for _ in range(100_000):
-        P_prior = F @ P @ F.T + Q
-        new_gain = P_prior[:, 0] / (P_prior[0, 0] + R)
-        P = P_prior - np.outer(new_gain, P_prior[0])
-        if np.allclose(new_gain, gain, rtol=1e-12, atol=0.0):
-            break
-        gain = new_gain
-    return new_gain
+    """Kalman gain (2,) of the double integrator with white acceleration noise, at steady state.
+
+    The piecewise-constant white-acceleration model has the closed-form steady
+    state of the α-β filter (Kalata, 1984): with the tracking index
+    ``λ = σ_w dt² / σ_m`` and ``s = (4 + λ − √(8λ + λ²)) / 4``, the gains are
+    ``α = 1 − s²`` on the position and ``β / dt = 2 (1 − s)² / dt`` on the velocity.
+    """
+    lam = process_std * dt * dt / max(measurement_std, 1e-12)
+    s = (4.0 + lam - np.sqrt(8.0 * lam + lam * lam)) / 4.0
+    return np.array([1.0 - s * s, 2.0 * (1.0 - s) ** 2 / dt])
 
 
 class StateEstimator:
@@ -85,6 +80,8 @@ class StateEstimator:
         self.position_gain, self.velocity_gain = gains[:, 0], gains[:, 1]
         self.q = np.zeros(9)
         self.v = np.zeros(9)
+        self.predicted: np.ndarray | None = None
+        """The model's q̈9 for the command in force until the next measurement (set by the loop)."""
         self._started = False
 
     def reset(self, q9: np.ndarray, v9: np.ndarray | None = None) -> None:

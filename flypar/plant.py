@@ -16,8 +16,9 @@ Integration
     Fixed step, on the Lie group: a Munthe-Kaas Runge–Kutta method (``"rk4"``,
     the default) whose stages move the configuration with ``pin.integrate`` and
     whose position increments are corrected by the inverse of the exponential's
-    differential (``pin.dIntegrate``; on the free-flyer that is ``Jexp6``, whose
-    inverse is ``Jlog6(exp6(θ))``). This keeps fourth order on the
+    differential (``pin.dIntegrate``; on the free-flyer that is ``Jexp6(θ)``, solved
+    by an LU factorisation: ``Jlog6(exp6(θ))``, its closed-form inverse, loses six
+    digits for |θ| ≈ 1e-3, the size of one step). This keeps fourth order on the
     free-flyer's SE(3); combining RK4 stages directly with ``pin.integrate``
     (``"rk4-naive"``) is only second order. ``"rk2"`` (Munthe-Kaas midpoint) and
     ``"euler"`` (semi-implicit Euler) are there for comparison. See
@@ -33,6 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import eigenpy
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
@@ -119,21 +121,28 @@ class Plant:
         self._step = np.zeros(self.model.nv)
         self.saturations: list[Saturation] = []
         self.applied_rotor_forces = np.zeros(8)
+        self._paper_state: tuple[np.ndarray, np.ndarray] | None = None
+        self._residual = 0.0
         self.reset(_default_q9())
 
     # -- state ----------------------------------------------------------------
     def reset(self, q9: ArrayLike, v9: ArrayLike | None = None, time: float = 0.0) -> None:
         """Start from the paper's coordinates ``q9`` (9,) and ``v9`` (9,) (at rest by default)."""
         v9 = np.zeros(9) if v9 is None else v9
-        self._q, self._v = self.robot.to_pinocchio(q9, v9)
+        self._set_state(*self.robot.to_pinocchio(q9, v9))
         self.time = float(time)
         self.saturations = []
+
+    def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        self._q, self._v = q, v
+        self._paper_state = None
+        self._residual = self.robot._residual(q)
 
     def reset_pinocchio(self, q: ArrayLike, v: ArrayLike, time: float = 0.0) -> None:
         """Start from Pinocchio's ``q`` (17,), ``v`` (15,); drone 2's free-flyer is re-closed."""
         q = as_vector(q, self.model.nq, "q").copy()
         v = as_vector(v, self.model.nv, "v").copy()
-        self._q, self._v = self.robot.close_loop(q, v)
+        self._set_state(*self.robot.close_loop(q, v))
         self.time = float(time)
         self.saturations = []
 
@@ -142,20 +151,26 @@ class Plant:
         """Pinocchio's (q (17,), v (15,)), copies."""
         return self._q.copy(), self._v.copy()
 
+    def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q9, v9), each (9,): the paper's coordinates and their rates (copies)."""
+        if self._paper_state is None:
+            self._paper_state = self.robot.from_pinocchio(self._q, self._v)
+        return self._paper_state[0].copy(), self._paper_state[1].copy()
+
     @property
     def q9(self) -> np.ndarray:
         """The paper's coordinates (9,) (m, rad)."""
-        return self.robot.from_pinocchio(self._q)
+        return self.paper_state()[0]
 
     @property
     def v9(self) -> np.ndarray:
         """Their time derivatives (9,) (m/s, rad/s)."""
-        return self.robot.from_pinocchio(self._q, self._v)[1]
+        return self.paper_state()[1]
 
     @property
     def constraint_residual(self) -> float:
         """Loop-closure error of the current state (m, rad)."""
-        return self.robot.constraint_residual(self._q)
+        return self._residual
 
     @property
     def energy(self) -> float:
@@ -198,12 +213,13 @@ class Plant:
     def _dexp_inverse(self, theta: np.ndarray, v_ind: np.ndarray) -> np.ndarray:
         """θ̇ such that q0 ⊕ θ moves at body velocity ``v_ind``: dIntegrate(q0, θ)⁻¹ v.
 
-        On the free-flyer ``dIntegrate`` is ``Jexp6(θ)``, whose inverse is
-        ``Jlog6(exp6(θ))``; on the revolute joints it is the identity.
+        On the free-flyer ``dIntegrate`` is ``Jexp6(θ)``; on the revolute joints it
+        is the identity. (``pin.Jlog6(pin.exp6(θ))`` would be its inverse in closed
+        form, but loses about six digits at the small θ of one step.)
         """
         rate = v_ind.copy()
         root = self._root
-        rate[root] = pin.Jlog6(pin.exp6(theta[root])) @ v_ind[root]
+        rate[root] = eigenpy.PartialPivLU(pin.Jexp6(theta[root])).solve(v_ind[root])
         return rate
 
     def _advance(self, h: float, wrenches: np.ndarray) -> None:
@@ -238,6 +254,7 @@ class Plant:
         if not math.isfinite(q.sum() + v.sum()):
             raise SimulationError("the plant's state became NaN or infinite", self.time)
         self._q, self._v = q, v
+        self._paper_state = None
         self.time += h
 
     # -- stepping -------------------------------------------------------------
@@ -282,7 +299,7 @@ class Plant:
         h = self.settings.dt / self.settings.substeps
         for _ in range(self.settings.substeps):
             self._advance(h, w)
-        residual = self.robot._residual(self._q)
+        self._residual = residual = self.robot._residual(self._q)
         if residual > RESIDUAL_BOUND:
             raise SimulationError(
                 f"loop-closure residual {residual:.3g} exceeds {RESIDUAL_BOUND:g}", self.time

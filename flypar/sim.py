@@ -18,7 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from .control import CascadeController, ControllerSettings, Gains
-from .errors import InputError, ParameterError, SimulationError
+from .errors import (
+    DivergenceError,
+    InputError,
+    ParameterError,
+    SimulationError,
+    TrajectoryError,
+)
 from .estimator import EstimatorSettings, StateEstimator
 from .kinematics import SINGULARITY_THRESHOLD
 from .model import PHI1, PHI2, Q_P, Robot, default_configuration, load_robot
@@ -33,6 +39,10 @@ _ALIASES = {"stabilize": "stabilise"}
 STABILISE_DURATION = 6.0
 #: Time kept after the square's last edge by default (s).
 SQUARE_TAIL = 1.0
+#: Default bound on the effector's tracking error (m) beyond which a run counts as diverged.
+DIVERGENCE_BOUND = 0.5
+#: Sampling period of the pre-run trajectory check (s).
+CHECK_PERIOD = 0.01
 
 #: Columns of the log, in the order of ``Result.arrays()``: name → (shape per tick, unit, meaning).
 LOG_COLUMNS = {
@@ -69,6 +79,7 @@ class SimulationOptions:
     perturbation_compensation: bool = True
     encoder_counts: int | None = ENCODER_COUNTS
     dt: float = 1e-3
+    divergence_bound: float = DIVERGENCE_BOUND
 
     def resolved_duration(self) -> float:
         """The run's length (s): ``duration``, or the scenario's default."""
@@ -159,10 +170,59 @@ def _check_options(o: SimulationOptions) -> None:
             raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
     if o.duration is not None and not (np.isfinite(o.duration) and o.duration > 0):
         raise InputError(f"duration must be a positive number of seconds, got {o.duration!r}")
+    if not (np.isfinite(o.divergence_bound) and o.divergence_bound > 0):
+        raise InputError(
+            f"divergence_bound must be a positive length (m), got {o.divergence_bound!r}"
+        )
     if not (np.isfinite(o.noise) and o.noise >= 0):
         raise InputError(f"noise must be a non-negative number (m or rad), got {o.noise!r}")
     if isinstance(o.seed, bool) or not isinstance(o.seed, (int, np.integer)):
         raise InputError(f"seed must be an integer, got {o.seed!r}")
+
+
+def check_trajectory(
+    robot: Robot,
+    trajectory: Trajectory,
+    duration: float,
+    threshold: float = SINGULARITY_THRESHOLD,
+) -> None:
+    """Refuse a desired trajectory that is unsafe anywhere in [0, duration].
+
+    Sampled every :data:`CHECK_PERIOD` s (and at every waypoint): ``|sin q21|``
+    must stay above ``threshold`` (the Type-2 singularity, links aligned), and
+    the drones' rotor discs (radius ``arm_length`` around each CoM, drones level)
+    must not overlap: ``|G1 − G2| ≥ 2 L``.
+
+    Raises
+    ------
+    TrajectoryError
+        Naming the first time and the offending value.
+    """
+    times = np.arange(0.0, duration + 0.5 * CHECK_PERIOD, CHECK_PERIOD)
+    if len(trajectory.durations):
+        corners = trajectory.start + np.concatenate([[0.0], np.cumsum(trajectory.durations)])
+        times = np.union1d(times, corners[corners <= duration])
+    clearance = 2.0 * robot.params.arm_length
+    q9 = np.zeros(9)
+    for t in times:
+        q9[list(Q_P)] = trajectory(float(t))[0]
+        margin = abs(np.sin(q9[6]))
+        if margin < threshold:
+            raise TrajectoryError(
+                f"desired q21 = {q9[6]:.4f} rad is within the singular band "
+                f"(|sin q21| = {margin:.4f} < {threshold:g}: the links are nearly aligned)",
+                float(t),
+                margin,
+            )
+        positions = robot.joint_positions(q9)
+        distance = float(np.linalg.norm(positions["G1"] - positions["G2"]))
+        if distance < clearance:
+            raise TrajectoryError(
+                f"the drones would be {distance:.3f} m apart, closer than their rotor discs "
+                f"allow ({clearance:.3f} m = 2 × arm_length)",
+                float(t),
+                distance,
+            )
 
 
 def make_trajectory(options: SimulationOptions, start_q9: np.ndarray) -> Trajectory:
@@ -188,6 +248,8 @@ def simulate(
     sensors: SensorSettings | None = None,
     estimator: EstimatorSettings | None = None,
     robot: Robot | None = None,
+    trajectory: Trajectory | None = None,
+    divergence_bound: float = DIVERGENCE_BOUND,
     progress: bool = False,
 ) -> Result:
     """Run one of the paper's closed-loop experiments.
@@ -216,18 +278,37 @@ def simulate(
         or the state estimator's tuning.
     robot : Robot, optional
         An already loaded robot (its parameters win over ``params``).
+    trajectory : Trajectory, optional
+        A desired q_p of your own instead of the scenario's.
+    divergence_bound : float
+        Effector tracking error (m) beyond which the run is stopped as diverged.
     progress : bool
         Show a progress bar.
 
     Returns
     -------
     Result
+
+    Raises
+    ------
+    TrajectoryError
+        Before the run, if the desired trajectory is unsafe (:func:`check_trajectory`).
+    DivergenceError
+        If the run diverges (NaN, loop opened, tracking error above ``divergence_bound``,
+        chain in the singular band); its ``result`` holds the log up to then.
     """
     scenario = _ALIASES.get(scenario, scenario)
     if noise == 0:
         encoder_counts = None
     options = SimulationOptions(
-        scenario, t_e, noise, seed, duration, perturbation_compensation, encoder_counts
+        scenario,
+        t_e,
+        noise,
+        seed,
+        duration,
+        perturbation_compensation,
+        encoder_counts,
+        divergence_bound=divergence_bound,
     )
     _check_options(options)
     if robot is None:
@@ -241,64 +322,124 @@ def simulate(
         noise=noise, encoder_counts=encoder_counts, seed=seed
     )
     start_q9 = default_configuration()
-    trajectory = make_trajectory(options, start_q9)
+    if trajectory is None:
+        trajectory = make_trajectory(options, start_q9)
+    check_trajectory(robot, trajectory, options.resolved_duration())
     plant = Plant(robot, dt=options.dt)
     plant.reset(start_q9)
     sensor = Sensors(sensor_settings)
     observer = StateEstimator(sensor_settings, options.dt, estimator)
     cascade = CascadeController(robot, settings)
-    predicted = None
 
     n = int(round(options.resolved_duration() / options.dt))
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
     log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
     bar = _progress(n, options, progress)
     started = time.perf_counter()
-    for k in range(n + 1):
-        t = k * options.dt
-        q9, v9 = plant.q9, plant.v9
-        q_m = sensor.measure(q9)
-        q_e, v_e = observer.update(q_m, predicted)
-        desired, rate, acceleration = trajectory(t)
-        out = cascade.step(q_e, v_e, desired, rate, acceleration)
-        predicted = out.predicted_acceleration
-        row = {
-            "t": t,
-            "q": q9,
-            "v": v9,
-            "q_measured": q_m,
-            "q_estimated": q_e,
-            "v_estimated": v_e,
-            "q_p_desired": desired,
-            "roll_desired": out.attitude_desired[2:],
-            "attitude_desired": out.attitude_desired,
-            "thrusts": out.thrusts,
-            "torques": out.torques,
-            "rotor_forces_commanded": out.rotor_forces,
-            "q_p_error": q9[list(Q_P)] - desired,
-            "drone_rates": v9[[PHI1, PHI2]],
-            "loop_residual": plant.constraint_residual,
-        }
-        row["effector_error"] = float(np.hypot(*row["q_p_error"][:2]))
-        for name, value in row.items():
-            log[name][k] = value
-        if k < n:
-            saturation = plant.step(out.rotor_forces)
-            log["rotor_forces"][k] = plant.applied_rotor_forces
-            if saturation is not None:
-                log["saturated"][k, list(saturation.rotors)] = True
-        else:
-            log["rotor_forces"][k] = np.clip(
-                out.rotor_forces, robot.params.rotor_force_min, robot.params.rotor_force_max
-            )
-        if bar is not None and k % 100 == 0:
-            bar.update(min(100, n + 1 - k))
+    failure = None
+    try:
+        for k in range(n + 1):
+            failure = _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log)
+            if failure is None and k < n:
+                try:
+                    saturation = plant.step(log["rotor_forces_commanded"][k])
+                except SimulationError as exc:  # NaN state, loop opened
+                    reason = "nan" if "NaN" in str(exc) else "loop_residual"
+                    failure = (k + 1, str(exc).split(": ", 1)[-1], reason)
+                else:
+                    log["rotor_forces"][k] = plant.applied_rotor_forces
+                    if saturation is not None:
+                        log["saturated"][k, list(saturation.rotors)] = True
+            elif failure is None:
+                log["rotor_forces"][k] = np.clip(
+                    log["rotor_forces_commanded"][k],
+                    robot.params.rotor_force_min,
+                    robot.params.rotor_force_max,
+                )
+            if failure is not None:
+                break
+            if bar is not None and k % 100 == 0:
+                bar.update(min(100, n + 1 - k))
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - started
-    if bar is not None:
-        bar.close()
+    if failure is not None:
+        rows, message, reason = failure
+        when = rows * options.dt
+        partial = None
+        if rows > 0:
+            partial = Result(
+                options=options,
+                params=robot.params,
+                trajectory=trajectory,
+                **{name: column[:rows] for name, column in log.items()},
+            )
+            partial.summary = summarize(partial, wall_time=wall)
+            partial.summary["diverged"] = {"time_s": when, "reason": reason, "message": message}
+        raise DivergenceError(
+            f"the run diverged: {message}; the log up to t = {max(rows - 1, 0) * options.dt:.3f} s"
+            " is kept",
+            when,
+            reason,
+            partial,
+        )
     result = Result(options=options, params=robot.params, trajectory=trajectory, **log)
     result.summary = summarize(result, wall_time=wall)
     return result
+
+
+def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
+    """Measure, estimate, control and log tick ``k``; return a failure or None.
+
+    A failure is ``(rows kept, message, reason)``: the tick's state is out of
+    bounds, and the log keeps the ``k`` complete rows before it.
+    """
+    t = k * options.dt
+    q9, v9 = plant.paper_state()
+    error = float(np.hypot(q9[1] - trajectory(t)[0][0], q9[2] - trajectory(t)[0][1]))
+    if error > options.divergence_bound:
+        return (
+            k,
+            (f"effector error {error:.3f} m exceeds the bound {options.divergence_bound:g} m"),
+            "tracking_error",
+        )
+    margin = abs(np.sin(q9[6]))
+    if margin < SINGULARITY_THRESHOLD:
+        return (
+            k,
+            (
+                f"q21 = {q9[6]:.4f} rad entered the singular band "
+                f"(|sin q21| = {margin:.4f} < {SINGULARITY_THRESHOLD:g})"
+            ),
+            "singularity",
+        )
+    q_m = sensor.measure(q9)
+    q_e, v_e = observer.update(q_m, observer.predicted)
+    desired, rate, acceleration = trajectory(t)
+    out = cascade.step(q_e, v_e, desired, rate, acceleration)
+    observer.predicted = out.predicted_acceleration
+    row = {
+        "t": t,
+        "q": q9,
+        "v": v9,
+        "q_measured": q_m,
+        "q_estimated": q_e,
+        "v_estimated": v_e,
+        "q_p_desired": desired,
+        "roll_desired": out.attitude_desired[2:],
+        "attitude_desired": out.attitude_desired,
+        "thrusts": out.thrusts,
+        "torques": out.torques,
+        "rotor_forces_commanded": out.rotor_forces,
+        "q_p_error": q9[list(Q_P)] - desired,
+        "drone_rates": v9[[PHI1, PHI2]],
+        "loop_residual": plant.constraint_residual,
+    }
+    row["effector_error"] = float(np.hypot(*row["q_p_error"][:2]))
+    for name, value in row.items():
+        log[name][k] = value
+    return None
 
 
 def _progress(n: int, options: SimulationOptions, enabled: bool):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -14,13 +16,22 @@ def as_vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
     The message names the argument, the expected and the actual shape, or the
     index of the first NaN or inf.
     """
+    if (
+        type(value) is np.ndarray
+        and value.shape == (size,)
+        and value.dtype == np.float64
+        and math.isfinite(value.sum())  # NaN and inf propagate to the sum
+    ):
+        return value  # the common case, cheaply
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name} must be an array of {size} numbers, got {value!r}") from exc
     if array.shape != (size,):
         raise InputError(f"{name} must have shape ({size},), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         bad = int(np.flatnonzero(~np.isfinite(array))[0])
         raise InputError(f"{name}[{bad}] is {array[bad]}: every entry must be finite")
+    if not math.isfinite(array.sum()):
+        raise InputError(f"{name} holds values too large to add up: {array}")
     return array

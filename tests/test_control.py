@@ -138,14 +138,21 @@ def test_sensor_noise_and_quantisation_are_seeded():
         SensorSettings(noise=-1.0)
 
 
-def test_kalman_gain_matches_the_alpha_beta_filter():
-    """Steady state of the white-acceleration model: α, β from the tracking index λ."""
-    dt, sigma_m, sigma_w = 1e-3, 1e-3 / np.sqrt(3), 2.0
-    gain = steady_state_gain(dt, sigma_m, sigma_w)
-    lam = sigma_w * dt**2 / sigma_m
-    r = (4 + lam - np.sqrt(8 * lam + lam**2)) / 4
-    alpha, beta = 1 - r**2, 2 * (1 - r) ** 2
-    np.testing.assert_allclose(gain, [alpha, beta / dt], rtol=1e-6)
+@pytest.mark.parametrize(
+    ("sigma_m", "sigma_w"), [(1e-3 / np.sqrt(3), 2.0), (1e-2, 0.5), (1e-5, 5.0)]
+)
+def test_kalman_gain_is_the_riccati_steady_state(sigma_m, sigma_w):
+    """The closed-form α-β gains equal the discrete Riccati iteration's fixed point."""
+    dt = 1e-3
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    G = np.array([dt * dt / 2, dt])
+    Q, R = sigma_w**2 * np.outer(G, G), sigma_m**2
+    P = np.eye(2)
+    for _ in range(200_000):
+        prior = F @ P @ F.T + Q
+        gain = prior[:, 0] / (prior[0, 0] + R)
+        P = prior - np.outer(gain, prior[0])
+    np.testing.assert_allclose(steady_state_gain(dt, sigma_m, sigma_w), gain, rtol=1e-6)
 
 
 def test_estimator_beats_the_raw_measurement():

@@ -135,9 +135,10 @@ def _energy_error(robot, scheme, substeps, duration=0.5):
 
 def test_munthe_kaas_rk4_is_fourth_order_and_naive_rk4_second(plant_robot):
     """Halving the step divides the energy error by ≈ 16 for Munthe-Kaas RK4, ≈ 4 naively."""
-    mk = _energy_error(plant_robot, "rk4", 1) / _energy_error(plant_robot, "rk4", 2)
+    errors = [_energy_error(plant_robot, "rk4", n) for n in (1, 2, 4)]
     naive = _energy_error(plant_robot, "rk4-naive", 1) / _energy_error(plant_robot, "rk4-naive", 2)
-    assert 10.0 < mk < 24.0
+    assert 10.0 < errors[0] / errors[1] < 24.0
+    assert 10.0 < errors[1] / errors[2] < 24.0  # still fourth order at small steps
     assert 3.0 < naive < 5.5
 
 

@@ -1,0 +1,42 @@
+"""Each benchmark script runs on a tiny count (so that it cannot rot); no timing is asserted."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+
+import control_tick  # noqa: E402
+import plant_accuracy  # noqa: E402
+import plant_step  # noqa: E402
+import scenario  # noqa: E402
+
+
+def test_control_tick(tmp_path):
+    figures = control_tick.run(ticks=20, out=tmp_path, quiet=True)
+    assert figures["ticks"] == 20 and set(figures["stages"]) >= {"chain loop", "filters"}
+    saved = json.loads((tmp_path / "control_tick.json").read_text())
+    assert saved["machine"]["pinocchio"] and saved["tick"]["median_us"] > 0
+
+
+def test_plant_step(tmp_path):
+    figures = plant_step.run(steps=5, accuracy_duration=0.005, out=tmp_path, quiet=True)
+    assert len(figures["schemes"]) == 12
+    assert (tmp_path / "plant_step.json").is_file()
+
+
+def test_plant_accuracy_prints_a_table(capsys):
+    rows = plant_accuracy.run(0.003, substeps=(1,), schemes=("rk4", "euler"))
+    assert [r["scheme"] for r in rows] == ["rk4", "euler"]
+    assert "| rk4 | 1 |" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("with_profile", [False, True])
+def test_scenario(tmp_path, with_profile):
+    figures = scenario.run(duration=0.02, out=tmp_path, quiet=True, with_profile=with_profile)
+    assert figures["simulated_s"] == pytest.approx(0.02)
+    assert ("profile" in figures) == with_profile

@@ -1,0 +1,292 @@
+"""Reliability: bad input, unsafe trajectories, divergence, determinism, robustness sweeps."""
+
+from __future__ import annotations
+
+import json
+import socket
+
+import numpy as np
+import pytest
+
+import flypar
+from flypar import InputError, ParameterError, RobotParams
+from flypar import dynamics as dyn
+from flypar.allocation import rotor_forces_to_wrenches, wrenches_to_rotor_forces
+from flypar.cli import main
+from flypar.control import CascadeController, Gains
+from flypar.errors import DivergenceError, TrajectoryError
+from flypar.sweep import sweep
+from flypar.trajectory import Trajectory
+
+START = flypar.default_configuration()
+
+
+@pytest.fixture(scope="module")
+def robot_r():
+    return flypar.load_robot()
+
+
+# -- parameters -------------------------------------------------------------
+BAD_TOML = {
+    "syntax": ("link_length = = 0.6\n", "file", "not valid TOML"),
+    "unknown key": ("arm_lenght = 0.25\n", "arm_lenght", "unknown key"),
+    "wrong type": ('drone_mass = "heavy"\n', "drone_mass", "must be a number"),
+    "impossible value": ("joint_offset = 0.3\n", "joint_offset", "arm_length"),
+    "negative mass": ("link_mass = -0.25\n", "link_mass", "positive"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_TOML))
+def test_bad_params_file_through_the_api(tmp_path, case):
+    text, field, reason = BAD_TOML[case]
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=reason) as info:
+        flypar.simulate("square", params=path, duration=0.01)
+    assert info.value.field == field
+
+
+@pytest.mark.parametrize("case", sorted(BAD_TOML) + ["missing file"])
+def test_bad_params_file_through_the_cli(tmp_path, capsys, case):
+    path = tmp_path / "robot.toml"
+    if case != "missing file":
+        path.write_text(BAD_TOML[case][0])
+    code = main(["square", "--params", str(path), "--duration", "0.01", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("usage: flypar")
+    field = "file" if case == "missing file" else BAD_TOML[case][1]
+    assert repr(field) in err and "Traceback" not in err
+
+
+# -- arrays -----------------------------------------------------------------
+def _public_calls(robot):
+    controller = CascadeController(robot)
+    plant = flypar.Plant(robot)
+    z4 = np.zeros(4)
+    return {
+        "to_pinocchio": lambda x: robot.to_pinocchio(x),
+        "velocity_map": lambda x: robot.velocity_map(x),
+        "joint_positions": lambda x: robot.joint_positions(x),
+        "drone_jacobian": lambda x: robot.drone_jacobian(x),
+        "chain_jacobian": lambda x: robot.chain_jacobian(x),
+        "mass_matrix": lambda x: robot.mass_matrix(x),
+        "nonlinear_effects": lambda x: robot.nonlinear_effects(x, np.zeros(9)),
+        "full_dynamics": lambda x: robot.full_dynamics(START, x),
+        "passive_chain_model": lambda x: robot.passive_chain_model(x, np.zeros(9)),
+        "center_of_mass": lambda x: dyn.center_of_mass(robot, x),
+        "singularity_margin": lambda x: robot.singularity_margin(x),
+        "plant.reset": lambda x: plant.reset(x),
+        "controller.step": lambda x: controller.step(x, np.zeros(9), z4, z4, z4),
+    }
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "to_pinocchio",
+        "velocity_map",
+        "joint_positions",
+        "drone_jacobian",
+        "chain_jacobian",
+        "mass_matrix",
+        "nonlinear_effects",
+        "full_dynamics",
+        "passive_chain_model",
+        "center_of_mass",
+        "singularity_margin",
+        "plant.reset",
+        "controller.step",
+    ],
+)
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [
+        (np.zeros(7), r"must have shape \(9,\), got shape \(7,\)"),
+        (np.zeros((9, 1)), r"must have shape \(9,\)"),
+        (np.array([0, 0, 1.5, 0, 0, 1, np.nan, 0, 0]), r"\[6\] is nan"),
+        (np.array([0, 0, 1.5, 0, 0, 1, 1, np.inf, 0]), r"\[7\] is inf"),
+    ],
+)
+def test_bad_arrays_get_a_named_error(robot_r, name, bad, message):
+    call = _public_calls(robot_r)[name]
+    with pytest.raises(InputError, match=message):
+        call(bad)
+
+
+def test_bad_arrays_in_allocation_and_plant(robot_r):
+    p = robot_r.params
+    with pytest.raises(InputError, match=r"rotor_forces must have shape \(8,\)"):
+        rotor_forces_to_wrenches(p, np.zeros(6))
+    with pytest.raises(InputError, match=r"torques\[2\] is nan"):
+        wrenches_to_rotor_forces(p, [1.0, 1.0], [0, 0, np.nan, 0, 0, 0])
+    with pytest.raises(InputError, match=r"q_p must have shape \(4,\)"):
+        flypar.hover_equilibrium(robot_r, np.zeros(3))
+    with pytest.raises(InputError, match=r"rotor_forces\[0\] is inf"):
+        flypar.Plant(robot_r).step([np.inf] + [0.0] * 7)
+
+
+# -- unsafe trajectories -------------------------------------------------------
+def _through(q_p_end, t_e=1.0):
+    q_p0 = START[[1, 2, 5, 6]]
+    return Trajectory(np.array([q_p0, q_p_end, q_p0]), np.array([t_e, t_e]), start=0.5)
+
+
+def test_trajectory_through_the_singularity_is_refused_before_the_run(robot_r):
+    trajectory = _through([0.0, 1.5, np.radians(0.5), np.radians(179.0)])  # links aligned
+    with pytest.raises(TrajectoryError, match=r"q21 = .* singular band") as info:
+        flypar.simulate("square", trajectory=trajectory, duration=3.0, robot=robot_r)
+    assert 0.5 < info.value.time < 1.5 and info.value.value < 0.05
+    assert f"t = {info.value.time:.3f} s" in str(info.value)
+
+
+def test_trajectory_with_colliding_drones_is_refused(robot_r):
+    trajectory = _through([0.0, 1.5, np.radians(85.0), np.radians(8.0)])
+    with pytest.raises(TrajectoryError, match=r"drones would be 0\.\d+ m apart") as info:
+        flypar.simulate("square", trajectory=trajectory, duration=3.0, robot=robot_r)
+    assert info.value.value < 2 * robot_r.params.arm_length
+
+
+# -- the command line ---------------------------------------------------------
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["square", "--te", "fast"],
+        ["square", "--te", "-3"],
+        ["square", "--noise", "-1e-3"],
+        ["square", "--seed", "one"],
+        ["stabilise", "--duration", "0"],
+        ["square", "--wobble"],
+        ["sweep", "--seeds", "0"],
+        ["sweep", "--noise", "1e-3,loud"],
+        ["fly"],
+        [],
+    ],
+)
+def test_bad_flags_give_the_usage_and_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage: flypar" in err and "Traceback" not in err
+
+
+# -- divergence ------------------------------------------------------------------
+def test_divergence_stops_the_run_and_keeps_the_log(robot_r, tmp_path):
+    with pytest.raises(DivergenceError) as info:
+        flypar.simulate("stabilise", gains=Gains(chain=30.0, roll=2.0), robot=robot_r)
+    error = info.value
+    assert error.reason in {"singularity", "tracking_error", "nan"}
+    partial = error.result
+    assert 0.1 < partial.t[-1] < 6.0 and error.time == pytest.approx(partial.t[-1] + 1e-3)
+    assert partial.summary["diverged"]["reason"] == error.reason
+    assert np.all(np.isfinite(partial.q)) and len(partial.q) == len(partial.t)
+    paths = partial.save(tmp_path)
+    assert json.loads(paths["summary"].read_text())["diverged"]["time_s"] == error.time
+
+
+def test_divergence_through_the_cli_writes_the_partial_log(tmp_path, capsys):
+    params = tmp_path / "heavy.toml"
+    params.write_text("effector_mass = 6.0\n")  # more than the rotors can lift
+    out = tmp_path / "run"
+    assert main(["square", "--params", str(params), "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "diverged" in err and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["diverged"]["time_s"] > 0 and summary["saturation"]["ticks"] > 0
+    assert np.load(out / "log.npz")["q"].shape[0] == int(round(summary["diverged"]["time_s"] * 1e3))
+
+
+def test_tracking_error_bound(robot_r):
+    with pytest.raises(DivergenceError, match="effector error .* exceeds the bound 0.005 m"):
+        flypar.simulate("stabilise", divergence_bound=0.005, robot=robot_r)
+
+
+# -- determinism -----------------------------------------------------------------
+def test_same_seed_same_log_and_different_seeds_differ(robot_r):
+    a = flypar.simulate("square", duration=0.4, seed=7, robot=robot_r)
+    b = flypar.simulate("square", duration=0.4, seed=7, robot=robot_r)
+    c = flypar.simulate("square", duration=0.4, seed=8, robot=robot_r)
+    for name, column in a.arrays().items():
+        assert np.array_equal(column, b.arrays()[name]), name
+    assert not np.array_equal(a.q_measured, c.q_measured)
+    assert not np.array_equal(a.q, c.q)
+
+
+# -- sweeps ----------------------------------------------------------------------
+def test_small_sweep_locally(tmp_path):
+    result = sweep([1e-3, 1e-2], 2, duration=0.2, workers=2, out=tmp_path, progress=False)
+    assert not result.interrupted and len(result.runs) == 4
+    assert [row["noise"] for row in result.table] == [1e-3, 1e-2]
+    assert all(row["success_rate"] == 1.0 for row in result.table)
+    for name in ("runs.csv", "sweep.csv", "sweep.md", "sweep.png"):
+        assert (tmp_path / name).is_file()
+    assert "| 0.001 | 2/2 |" in (tmp_path / "sweep.md").read_text()
+    # each run is the simulation itself
+    summary = flypar.simulate("square", noise=1e-2, seed=1, duration=0.2).summary
+    run = next(r for r in result.runs if r["noise"] == 1e-2 and r["seed"] == 1)
+    assert run["effector_rms_mm"] == summary["effector_error_mm"]["rms"]
+
+
+def _loopback_available() -> bool:
+    try:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+        return True
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _loopback_available(), reason="no loopback socket can be opened")
+def test_small_sweep_on_a_loopback_dask_cluster(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        result = sweep(
+            [1e-3, 1e-2],
+            2,
+            duration=0.2,
+            scheduler=cluster.scheduler_address,
+            out=tmp_path,
+            progress=False,
+        )
+    assert len(result.runs) == 4 and all(r["status"] == "ok" for r in result.runs)
+    local = sweep([1e-3], [0], duration=0.2, workers=1, progress=False)
+    dask_run = next(r for r in result.runs if r["noise"] == 1e-3 and r["seed"] == 0)
+    assert dask_run["effector_rms_mm"] == local.runs[0]["effector_rms_mm"]
+
+
+def test_an_interrupted_sweep_keeps_what_it_finished(tmp_path, monkeypatch):
+    import flypar.sweep as sweep_module
+
+    real = sweep_module.as_completed
+
+    def interrupted_after_one(futures):
+        iterator = real(futures)
+        yield next(iterator)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_module, "as_completed", interrupted_after_one)
+    result = sweep([1e-3], 3, duration=0.05, workers=1, out=tmp_path, progress=False)
+    assert result.interrupted and len(result.runs) == 1
+    assert len((tmp_path / "runs.csv").read_text().strip().splitlines()) == 2  # header + 1
+    assert result.table[0]["runs"] == 1
+
+
+def test_sweep_rejects_bad_input():
+    with pytest.raises(InputError, match="noise"):
+        sweep([-1.0], 1, progress=False)
+    with pytest.raises(InputError, match="seed"):
+        sweep([1e-3], [], progress=False)
+
+
+def test_robot_params_round_trip_through_a_sweep(tmp_path):
+    params = RobotParams(link_mass=0.3)
+    result = sweep([1e-3], [0], duration=0.05, params=params, workers=1, progress=False)
+    assert result.runs[0]["status"] == "ok"
