@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -82,3 +83,19 @@ def table(rows: list[tuple], header: tuple) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def bare_close_loop(model, data, q, v, cut: int, tip: int):
+    """The Pinocchio calls of ``Robot.close_loop`` (placing drone 2), nothing else.
+
+    Returns the placement of ``tip`` in drone 2's frame (for the callers' next calls).
+    """
+    local = pin.ReferenceFrame.LOCAL
+    pin.forwardKinematics(model, data, q, v)
+    c = pin.updateFramePlacement(model, data, cut)
+    t = pin.updateFramePlacement(model, data, tip)
+    v_cut = pin.getFrameVelocity(model, data, cut, local)
+    v_tip = pin.getFrameVelocity(model, data, tip, local)
+    pin.SE3ToXYZQUAT(c * t.inverse())
+    t.act(v_cut - v_tip)
+    return t

@@ -19,9 +19,9 @@ import flypar
 from flypar.control import CascadeController
 
 try:
-    from common import stats_us, table, time_calls, write
+    from common import bare_close_loop, stats_us, table, time_calls, write
 except ImportError:  # imported as bench.control_tick
-    from .common import stats_us, table, time_calls, write
+    from .common import bare_close_loop, stats_us, table, time_calls, write
 
 LOCAL = pin.ReferenceFrame.LOCAL
 WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -51,13 +51,7 @@ def bare_pinocchio_calls(controller: CascadeController, q9: np.ndarray, v9: np.n
         R = pin.rpy.rpyToMatrix(rpy[0], rpy[1], rpy[2])
         pin.Quaternion(R).coeffs()
         pin.rpy.computeRpyJacobian(rpy)
-        pin.forwardKinematics(model, data, q, v)
-        c = pin.updateFramePlacement(model, data, cut)
-        t = pin.updateFramePlacement(model, data, tip)
-        vc = pin.getFrameVelocity(model, data, cut, LOCAL)
-        vj = pin.getFrameVelocity(model, data, tip, LOCAL)
-        pin.SE3ToXYZQUAT(c * t.inverse())
-        t.act(vc - vj)
+        t = bare_close_loop(model, data, q, v, cut, tip)
         pin.computeJointJacobians(model, data, q)
         pin.getFrameJacobian(model, data, cut, LOCAL)
         t.action  # noqa: B018 - the adjoint, read from Pinocchio

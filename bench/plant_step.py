@@ -19,10 +19,10 @@ import flypar
 
 try:
     import plant_accuracy
-    from common import stats_us, table, time_calls, write
+    from common import bare_close_loop, stats_us, table, time_calls, write
 except ImportError:  # imported as bench.plant_step
     from . import plant_accuracy
-    from .common import stats_us, table, time_calls, write
+    from .common import bare_close_loop, stats_us, table, time_calls, write
 
 LOCAL = pin.ReferenceFrame.LOCAL
 
@@ -32,18 +32,12 @@ def bare_pinocchio_calls(plant: flypar.Plant):
     robot, model, data = plant.robot, plant.model, plant.data
     q, v = plant.state
     tau, theta, twist = np.zeros(model.nv), np.zeros(model.nv), np.zeros(6)
-    cut, tip = robot._cut_ids
+    cut, tip = robot.cut_frame_ids
     g1 = plant._drone1_frame
     cm, cd, prox = robot.constraint_models, robot.constraint_datas, plant._prox
 
     def close_loop(q_stage):
-        pin.forwardKinematics(model, data, q_stage, v)
-        c = pin.updateFramePlacement(model, data, cut)
-        t = pin.updateFramePlacement(model, data, tip)
-        vc = pin.getFrameVelocity(model, data, cut, LOCAL)
-        vj = pin.getFrameVelocity(model, data, tip, LOCAL)
-        pin.SE3ToXYZQUAT(c * t.inverse())
-        t.act(vc - vj)
+        bare_close_loop(model, data, q_stage, v, cut, tip)
 
     def step():
         for stage in range(4):

@@ -36,13 +36,14 @@ def profile(duration: float, top: int = 15) -> str:
 def run(
     t_e: float = 3.0, duration=None, repeats: int = 1, out=None, quiet=False, with_profile=False
 ) -> dict:
-    """Run the square ``repeats`` times with logging (as ``flypar square``); time it."""
+    """Run the square ``repeats`` times with logging (as ``flypar square``); keep the best."""
     robot = flypar.load_robot()
+    flypar.simulate("square", t_e=t_e, duration=0.05, robot=robot)  # warm-up
     walls, simulated = [], 0.0
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.perf_counter_ns()
         result = flypar.simulate("square", t_e=t_e, duration=duration, robot=robot)
-        walls.append(time.perf_counter() - start)
+        walls.append((time.perf_counter_ns() - start) / 1e9)
         simulated = float(result.t[-1])
     best = min(walls)
     figures = {
@@ -81,7 +82,7 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--te", type=float, default=3.0)
     parser.add_argument("--duration", type=float, default=None)
-    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()

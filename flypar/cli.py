@@ -52,24 +52,26 @@ def _cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
+def _bounded(convert, lowest: float, inclusive: bool, what: str):
+    """An argparse type: ``convert`` the text, then require it ≥ (or >) ``lowest`` and finite."""
+
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            kind = "an integer" if convert is int else "a number"
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
+        above = value >= lowest if inclusive else value > lowest
+        if not (above and value < float("inf")):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {what}")
+        return value
+
+    return parse
 
 
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (value >= 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a non-negative number")
-    return value
+_positive = _bounded(float, 0.0, False, "a positive number")
+_non_negative = _bounded(float, 0.0, True, "a non-negative number")
+_count = _bounded(int, 1, True, "at least 1")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -152,16 +154,6 @@ def _noise_list(text: str) -> list[float]:
     if not values:
         raise argparse.ArgumentTypeError("give at least one noise level, e.g. 1e-3,1e-2")
     return values
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

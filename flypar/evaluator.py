@@ -72,7 +72,7 @@ class ModelEvaluator:
         self.v = np.zeros(nv)
         self.a = np.zeros(nv)
         self.S = np.zeros((nv, 9))
-        self.S[[i.joint1_v, i.joint3_v, i.joint2_v]] = robot._S_joints
+        self.S[[i.joint1_v, i.joint3_v, i.joint2_v]] = robot.joint_angle_map
         self._ff2_q = slice(i.drone2_q, i.drone2_q + 7)
         self._ff2_v = slice(i.drone2_v, i.drone2_v + 6)
         self._tree_a = np.r_[i.root_v : i.root_v + 6, i.joint1_v, i.joint3_v]

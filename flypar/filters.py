@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 
 def butterworth_sections(order: int, cutoff_hz: float, rate_hz: float) -> np.ndarray:
     """Sections (n, 5) ``[b0, b1, b2, a1, a2]`` of a low-pass Butterworth filter.
@@ -17,9 +19,9 @@ def butterworth_sections(order: int, cutoff_hz: float, rate_hz: float) -> np.nda
     at DC, −3 dB at ``cutoff_hz``.
     """
     if int(order) != order or order < 1:
-        raise ValueError(f"filter order must be a positive integer, got {order!r}")
+        raise InputError(f"filter order must be a positive integer, got {order!r}")
     if not 0.0 < cutoff_hz < rate_hz / 2.0:
-        raise ValueError(
+        raise InputError(
             f"cut-off {cutoff_hz!r} Hz must lie between 0 and the Nyquist frequency "
             f"{rate_hz / 2} Hz"
         )

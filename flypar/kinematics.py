@@ -14,6 +14,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .errors import SingularityError
+from .model import PSI, Q21, Q_P, THETA, X
 from .validation import as_vector
 
 if TYPE_CHECKING:
@@ -28,8 +29,6 @@ WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 def planar_projection(q9: np.ndarray) -> np.ndarray:
     """q9 with x = ψ = θ = 0: the vertical-plane configuration of eq. (2) and (11)."""
-    from .model import PSI, THETA, X
-
     projected = np.array(q9, dtype=float)
     projected[[X, PSI, THETA]] = 0.0
     return projected
@@ -73,8 +72,6 @@ def chain_jacobian(robot: Robot, q9: ArrayLike) -> np.ndarray:
     Eq. (2) lives in the vertical plane: off the plane it is evaluated at the
     projection x = ψ = θ = 0 of ``q9``.
     """
-    from .model import Q_P
-
     planar = planar_projection(as_vector(q9, 9, "q9"))
     q = robot.to_pinocchio(planar)
     S = robot.velocity_map(planar, q)
@@ -89,8 +86,6 @@ def chain_jacobian(robot: Robot, q9: ArrayLike) -> np.ndarray:
 
 def singularity_margin(q9: ArrayLike) -> float:
     """|sin q21| (dimensionless): 0 when the links are aligned (Type-2 singularity)."""
-    from .model import Q21
-
     return float(abs(np.sin(as_vector(q9, 9, "q9")[Q21])))
 
 
@@ -101,8 +96,6 @@ def check_singularity(q9: ArrayLike, threshold: float | None = None) -> None:
     """
     threshold = SINGULARITY_THRESHOLD if threshold is None else threshold
     margin = singularity_margin(q9)
-    from .model import Q21
-
     q21 = float(np.asarray(q9, dtype=float)[Q21])
     if margin < threshold:
         raise SingularityError(

@@ -86,6 +86,10 @@ class Robot:
     constraint_models : pinocchio.StdVec_RigidConstraintModel
         One ``CONTACT_6D`` weld of frame ``link2_cut`` to frame ``link2_tip``.
     constraint_datas : pinocchio.StdVec_RigidConstraintData
+    cut_frame_ids : tuple of int
+        Frame ids of ``link2_cut`` and ``link2_tip``.
+    joint_angle_map : numpy.ndarray
+        (3, 9): the joint angles [①, ③, ②] = ``joint_angle_map @ q9`` (rates likewise).
     chain_model, chain_data : pinocchio.Model, pinocchio.Data
         The same model with massless drones: the passive chain alone (paper §3.2).
     urdf_path : pathlib.Path or None
@@ -117,7 +121,7 @@ class Robot:
         self.frame_ids = {
             name: m.getFrameId(name) for name in ("tool", "drone1_com", "drone2_com", *CUT_FRAMES)
         }
-        self._cut_ids = tuple(self.frame_ids[name] for name in CUT_FRAMES)
+        self.cut_frame_ids = tuple(self.frame_ids[name] for name in CUT_FRAMES)
         cut_a, cut_b = (m.frames[self.frame_ids[name]] for name in CUT_FRAMES)
         weld = pin.RigidConstraintModel(
             pin.ContactType.CONTACT_6D,
@@ -138,11 +142,11 @@ class Robot:
         for name in ("joint1", "drone2_floating"):  # the joints that carry the drones
             self.chain_model.inertias[jid[name]] = pin.Inertia.Zero()
         self.chain_data = self.chain_model.createData()
-        # Columns of the velocity map S that do not depend on the configuration.
-        self._S_joints = np.zeros((3, 9))
-        self._S_joints[0, [PHI1, PHI]] = (1.0, -1.0)  # joint ① angle = φ1 − φ
-        self._S_joints[1, Q21] = 1.0  # joint ③ angle = q21
-        self._S_joints[2, [PHI2, PHI, Q21]] = (1.0, -1.0, -1.0)  # joint ② angle = φ2 − φ − q21
+        # The three joint angles [①, ③, ②] = joint_angle_map @ q9 (and their rates from v9).
+        self.joint_angle_map = np.zeros((3, 9))
+        self.joint_angle_map[0, [PHI1, PHI]] = (1.0, -1.0)  # joint ① angle = φ1 − φ
+        self.joint_angle_map[1, Q21] = 1.0  # joint ③ angle = q21
+        self.joint_angle_map[2, [PHI2, PHI, Q21]] = (1.0, -1.0, -1.0)  # ② angle = φ2 − φ − q21
 
     # -- sizes ----------------------------------------------------------------
     @property
@@ -174,7 +178,7 @@ class Robot:
         q = pin.neutral(self.model)
         rotation = pin.rpy.rpyToMatrix(q9[PHI], q9[THETA], q9[PSI])  # Rz(ψ) Ry(θ) Rx(φ)
         q[i.root_q : i.root_q + 7] = pin.SE3ToXYZQUAT(pin.SE3(rotation, q9[:3]))
-        q[[i.joint1_q, i.joint3_q, i.joint2_q]] = self._S_joints @ q9
+        q[[i.joint1_q, i.joint3_q, i.joint2_q]] = self.joint_angle_map @ q9
         if v9 is None:
             return self.close_loop(q)
         v9 = as_vector(v9, 9, "v9")
@@ -182,7 +186,7 @@ class Robot:
         v[i.root_v : i.root_v + 3] = rotation.T @ v9[:3]  # body-frame linear velocity
         rpy, rpy_dot = q9[[PHI, THETA, PSI]], v9[[PHI, THETA, PSI]]
         v[i.root_v + 3 : i.root_v + 6] = pin.rpy.computeRpyJacobian(rpy) @ rpy_dot  # body ω
-        v[[i.joint1_v, i.joint3_v, i.joint2_v]] = self._S_joints @ v9
+        v[[i.joint1_v, i.joint3_v, i.joint2_v]] = self.joint_angle_map @ v9
         return self.close_loop(q, v)
 
     def close_loop(
@@ -204,7 +208,7 @@ class Robot:
         else:
             v[ff2_v] = 0.0
             pin.forwardKinematics(model, data, q, v)
-        cut_id, tip_id = self._cut_ids
+        cut_id, tip_id = self.cut_frame_ids
         cut = pin.updateFramePlacement(model, data, cut_id)
         tip_in_drone2 = pin.updateFramePlacement(model, data, tip_id)
         q[ff2_q] = pin.SE3ToXYZQUAT(cut * tip_in_drone2.inverse())
@@ -281,7 +285,7 @@ class Robot:
         S[i.root_v : i.root_v + 3, X : Z + 1] = rotation.T  # body-frame linear velocity
         rpy_jacobian = pin.rpy.computeRpyJacobian(np.array([q9[PHI], q9[THETA], q9[PSI]]))
         S[i.root_v + 3 : i.root_v + 6, [PHI, THETA, PSI]] = rpy_jacobian  # body-frame ω
-        S[[i.joint1_v, i.joint3_v, i.joint2_v]] = self._S_joints
+        S[[i.joint1_v, i.joint3_v, i.joint2_v]] = self.joint_angle_map
         J_cut, J_tip = self._cut_jacobians(q)
         ff2 = slice(i.drone2_v, i.drone2_v + 6)
         tip_joint2 = J_tip[:, [i.joint2_v]] @ S[[i.joint2_v]]
@@ -300,13 +304,13 @@ class Robot:
 
     def constraint_residual(self, q: ArrayLike) -> float:
         """Loop-closure error at Pinocchio's ``q``: max |log6(cut_a⁻¹ cut_b)| (m, rad)."""
-        return self._residual(as_vector(q, self.nq, "q"))
+        return self.unchecked_residual(as_vector(q, self.nq, "q"))
 
-    def _residual(self, q: np.ndarray) -> float:
+    def unchecked_residual(self, q: np.ndarray) -> float:
         """:meth:`constraint_residual` without the input check (hot path)."""
         pin.forwardKinematics(self.model, self.data, q)
-        cut_a = pin.updateFramePlacement(self.model, self.data, self._cut_ids[0])
-        cut_b = pin.updateFramePlacement(self.model, self.data, self._cut_ids[1])
+        cut_a = pin.updateFramePlacement(self.model, self.data, self.cut_frame_ids[0])
+        cut_b = pin.updateFramePlacement(self.model, self.data, self.cut_frame_ids[1])
         return float(np.abs(pin.log6(cut_a.actInv(cut_b)).vector).max())
 
     # -- kinematics (paper §2), see flypar.kinematics ------------------------

@@ -136,7 +136,7 @@ class Plant:
     def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         self._q, self._v = q, v
         self._paper_state = None
-        self._residual = self.robot._residual(q)
+        self._residual = self.robot.unchecked_residual(q)
 
     def reset_pinocchio(self, q: ArrayLike, v: ArrayLike, time: float = 0.0) -> None:
         """Start from Pinocchio's ``q`` (17,), ``v`` (15,); drone 2's free-flyer is re-closed."""
@@ -299,7 +299,7 @@ class Plant:
         h = self.settings.dt / self.settings.substeps
         for _ in range(self.settings.substeps):
             self._advance(h, w)
-        self._residual = residual = self.robot._residual(self._q)
+        self._residual = residual = self.robot.unchecked_residual(self._q)
         if residual > RESIDUAL_BOUND:
             raise SimulationError(
                 f"loop-closure residual {residual:.3g} exceeds {RESIDUAL_BOUND:g}", self.time

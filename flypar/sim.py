@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -534,11 +534,6 @@ def summary_table(summary: dict) -> str:
             f"({summary['real_time_factor']:.2f}× real time)"
         )
     return "\n".join(lines)
-
-
-def options_dict(options: SimulationOptions) -> dict:
-    """The options as a plain dict (for JSON)."""
-    return asdict(options)
 
 
 __all__ = [

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .errors import InputError
 from .validation import as_vector
 
 #: robot.md's square: corners (Δy, Δz, φ, q21) relative to the start position, angles in deg.
@@ -53,9 +54,11 @@ class Trajectory:
         w = np.atleast_2d(np.asarray(self.waypoints, dtype=float))
         d = np.atleast_1d(np.asarray(self.durations, dtype=float))
         if w.ndim != 2 or w.shape[1] != 4 or len(d) != len(w) - 1:
-            raise ValueError("waypoints must be (n, 4) and durations (n − 1,)")
-        if np.any(d <= 0) or not np.all(np.isfinite(w)):
-            raise ValueError("edge durations must be positive and waypoints finite")
+            raise InputError(
+                f"waypoints must be (n, 4) and durations (n − 1,), got {w.shape} and {d.shape}"
+            )
+        if np.any(~(d > 0)) or not np.all(np.isfinite(w)) or not np.all(np.isfinite(d)):
+            raise InputError("edge durations must be positive and waypoints finite")
         object.__setattr__(self, "waypoints", w)
         object.__setattr__(self, "durations", d)
 
@@ -91,7 +94,7 @@ def square(start_q_p: ArrayLike, edge_time: float = 3.0, start: float = SQUARE_S
     """robot.md's square from ``start_q_p`` (the first corner), ``edge_time`` (s) per edge."""
     q_p = as_vector(start_q_p, 4, "start_q_p")
     if not (np.isfinite(edge_time) and edge_time > 0):
-        raise ValueError(f"edge time t_e must be positive, got {edge_time!r}")
+        raise InputError(f"edge time t_e must be a positive number of seconds, got {edge_time!r}")
     corners = np.array(SQUARE_CORNERS_DEG)
     waypoints = np.column_stack(
         [q_p[0] + corners[:, 0], q_p[1] + corners[:, 1], np.radians(corners[:, 2:])]
