@@ -12,12 +12,14 @@ a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
 
 from .equilibrium import HoverEquilibrium, hover_equilibrium
 from .errors import (
+    DivergenceError,
     FlyparError,
     InputError,
     ParameterError,
     ResourceError,
     SimulationError,
     SingularityError,
+    TrajectoryError,
 )
 from .model import COORDINATES, Robot, default_configuration, load_robot
 from .params import RobotParams
@@ -28,6 +30,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "COORDINATES",
+    "DivergenceError",
     "FlyparError",
     "HoverEquilibrium",
     "InputError",
@@ -39,6 +42,7 @@ __all__ = [
     "RobotParams",
     "SimulationError",
     "SingularityError",
+    "TrajectoryError",
     "default_configuration",
     "hover_equilibrium",
     "load_robot",

@@ -341,15 +341,18 @@ def simulate(
         for k in range(n + 1):
             failure = _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log)
             if failure is None and k < n:
+                clipped_before = len(plant.saturations)
                 try:
-                    saturation = plant.step(log["rotor_forces_commanded"][k])
+                    plant.step(log["rotor_forces_commanded"][k])
                 except SimulationError as exc:  # NaN state, loop opened
                     reason = "nan" if "NaN" in str(exc) else "loop_residual"
                     failure = (k + 1, str(exc).split(": ", 1)[-1], reason)
-                else:
-                    log["rotor_forces"][k] = plant.applied_rotor_forces
-                    if saturation is not None:
-                        log["saturated"][k, list(saturation.rotors)] = True
+                new = plant.saturations[clipped_before:]
+                saturation = new[0] if new else None
+                # the plant clips before it integrates: what it applied, even if it failed
+                log["rotor_forces"][k] = plant.applied_rotor_forces
+                if saturation is not None:
+                    log["saturated"][k, list(saturation.rotors)] = True
             elif failure is None:
                 log["rotor_forces"][k] = np.clip(
                     log["rotor_forces_commanded"][k],

@@ -290,3 +290,26 @@ def test_robot_params_round_trip_through_a_sweep(tmp_path):
     params = RobotParams(link_mass=0.3)
     result = sweep([1e-3], [0], duration=0.05, params=params, workers=1, progress=False)
     assert result.runs[0]["status"] == "ok"
+
+
+def test_a_nan_in_the_plant_stops_the_run_with_the_log_up_to_it(robot_r, monkeypatch):
+    from flypar.plant import Plant
+
+    real_advance = Plant._advance
+    calls = {"n": 0}
+
+    def advance_then_nan(self, h, wrenches):
+        calls["n"] += 1
+        if calls["n"] == 250:
+            self._v = self._v * np.nan  # a state gone bad, as a singular solve would leave it
+            self._q = self._q * np.nan
+            raise flypar.SimulationError("the plant's state became NaN or infinite", self.time)
+        real_advance(self, h, wrenches)
+
+    monkeypatch.setattr(Plant, "_advance", advance_then_nan)
+    with pytest.raises(DivergenceError, match="NaN") as info:
+        flypar.simulate("stabilise", duration=1.0, robot=robot_r)
+    partial = info.value.result
+    assert info.value.reason == "nan" and info.value.time == pytest.approx(0.25)
+    assert len(partial.t) == 250 and partial.t[-1] == pytest.approx(0.249)
+    assert np.all(np.isfinite(partial.q)) and np.all(partial.rotor_forces[-1] > 0)
