@@ -19,7 +19,10 @@ from .errors import FlyparError
 
 def _add_params(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--params", metavar="FILE", type=Path, help="robot parameters as TOML (default: robot.md's)"
+        "--params",
+        metavar="FILE",
+        type=Path,
+        help="robot parameters as TOML (default: the project's, see docs/model.md)",
     )
 
 

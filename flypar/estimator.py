@@ -26,7 +26,7 @@ from .model import PHI1, PHI2, Q21
 from .sensors import SensorSettings
 
 #: Default process noise (m/s² or rad/s²) per coordinate of q9.
-PROCESS_NOISE = (0.5, 0.5, 0.5, 2.0, 2.0, 2.0, 2.0, 5.0, 5.0)
+PROCESS_NOISE = (0.05, 0.5, 0.5, 0.2, 0.2, 2.0, 2.0, 5.0, 5.0)
 
 
 @dataclass(frozen=True)

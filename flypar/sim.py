@@ -11,6 +11,7 @@ those forces held (zero-order hold).
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,7 +61,7 @@ LOG_COLUMNS = {
     "rotor_forces_commanded": ((8,), "N", "rotor forces from the controller"),
     "rotor_forces": ((8,), "N", "rotor forces applied (after clipping to the limits)"),
     "saturated": ((8,), "bool", "which rotors were clipped at this tick"),
-    "effector_error": ((), "m", "distance of the tool's (y, z) from its desired (y, z)"),
+    "effector_error": ((), "m", "distance of the tool from its desired position (x^d = 0)"),
     "q_p_error": ((4,), "m, rad", "q_p − q_p^d"),
     "drone_rates": ((2,), "rad/s", "true drone roll rates φ̇1, φ̇2"),
     "loop_residual": ((), "m, rad", "loop-closure residual of the plant"),
@@ -392,6 +393,11 @@ def simulate(
     return result
 
 
+def _effector_error(q9: np.ndarray, q_p_desired: np.ndarray) -> float:
+    """Distance (m) of the tool p3 = (x, y, z) from its desired (0, y^d, z^d)."""
+    return math.sqrt(q9[0] ** 2 + (q9[1] - q_p_desired[0]) ** 2 + (q9[2] - q_p_desired[1]) ** 2)
+
+
 def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
     """Measure, estimate, control and log tick ``k``; return a failure or None.
 
@@ -400,7 +406,8 @@ def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
     """
     t = k * options.dt
     q9, v9 = plant.paper_state()
-    error = float(np.hypot(q9[1] - trajectory(t)[0][0], q9[2] - trajectory(t)[0][1]))
+    desired, rate, acceleration = trajectory(t)
+    error = _effector_error(q9, desired)
     if error > options.divergence_bound:
         return (
             k,
@@ -419,7 +426,6 @@ def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
         )
     q_m = sensor.measure(q9)
     q_e, v_e = observer.update(q_m, observer.predicted)
-    desired, rate, acceleration = trajectory(t)
     out = cascade.step(q_e, v_e, desired, rate, acceleration)
     observer.predicted = out.predicted_acceleration
     row = {
@@ -439,7 +445,7 @@ def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
         "drone_rates": v9[[PHI1, PHI2]],
         "loop_residual": plant.constraint_residual,
     }
-    row["effector_error"] = float(np.hypot(*row["q_p_error"][:2]))
+    row["effector_error"] = error
     for name, value in row.items():
         log[name][k] = value
     return None
@@ -513,7 +519,7 @@ def summary_table(summary: dict) -> str:
     ]
     lines.append(f"{'':24s}{'final':>10s}{'RMS':>10s}{'max':>10s}")
     for key, label in (
-        ("effector_error_mm", "effector (y, z) (mm)"),
+        ("effector_error_mm", "effector position (mm)"),
         ("phi_error_mrad", "φ error (mrad)"),
         ("q21_error_mrad", "q21 error (mrad)"),
         ("lateral_x_mm", "lateral x (mm)"),

@@ -167,7 +167,7 @@ def _plot(table: Sequence[dict], path: Path) -> None:
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("measurement noise half-width (m or rad)")
-    ax.set_ylabel("effector (y, z) error (mm)")
+    ax.set_ylabel("effector position error (mm)")
     ax.set_title("square tracking against measurement noise")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)

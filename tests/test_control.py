@@ -162,10 +162,11 @@ def test_estimator_beats_the_raw_measurement():
     t = np.arange(0, 3, 1e-3)
     q = np.outer(np.sin(2 * t), np.ones(9))
     a = np.outer(-4 * np.sin(2 * t), np.ones(9))
+    estimator.reset(q[0], np.full(9, 2.0))  # from the true state: this checks the tracking
     estimates, rates = [], []
     for k in range(len(t)):
         z = q[k] + rng.uniform(-1e-2, 1e-2, 9)
-        qe, ve = estimator.update(z, a[k - 1] if k else None)
+        qe, ve = estimator.update(z, a[k - 1] if k else np.zeros(9))
         estimates.append(qe)
         rates.append(ve)
     late = slice(1000, None)
@@ -231,7 +232,7 @@ def test_cli_writes_every_file(tmp_path, capsys):
         "fig8_error_vs_rate.png",
     }
     printed = capsys.readouterr().out
-    assert "effector (y, z) (mm)" in printed and "rotor forces (N)" in printed
+    assert "effector position (mm)" in printed and "rotor forces (N)" in printed
     log = np.load(out / "log.npz")
     assert log["q"].shape == (201, 9) and log["rotor_forces"].shape == (201, 8)
     assert main(["stabilize", "--duration", "0.1", "--out", str(tmp_path / "s"), "--quiet"]) == 0
