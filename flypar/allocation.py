@@ -36,12 +36,39 @@ def mixer_matrix(params: RobotParams) -> np.ndarray:
     )
 
 
+class Mixer:
+    """The mixer of one robot, its inverse and its rotor limits, for the hot paths.
+
+    Its methods take arrays of the right shape and do not check them; the module's
+    functions below check their input and call these.
+    """
+
+    def __init__(self, params: RobotParams) -> None:
+        self.matrix = mixer_matrix(params)
+        self.inverse = np.linalg.inv(self.matrix)
+        self.limits = (params.rotor_force_min, params.rotor_force_max)
+
+    def wrenches(self, rotor_forces: np.ndarray) -> np.ndarray:
+        """Body wrenches (2, 6) ``[fx, fy, fz, τx, τy, τz]`` of 8 rotor forces (8,) (N)."""
+        wrenches = np.zeros((2, 6))
+        wrenches[:, 2:] = rotor_forces.reshape(2, 4) @ self.matrix.T
+        return wrenches
+
+    def rotor_forces(self, thrusts: np.ndarray, torques: np.ndarray) -> np.ndarray:
+        """The 8 rotor forces (N) of thrusts [f1z, f2z] (2,) and torques τ (6,) (N·m)."""
+        f, tau = thrusts, torques
+        body = np.array([[f[0], tau[0], tau[1], tau[2]], [f[1], tau[3], tau[4], tau[5]]])
+        return (body @ self.inverse.T).ravel()
+
+    def clip(self, rotor_forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(applied, excess) (8,) each: the forces clipped to the limits, and what was cut."""
+        applied = np.clip(rotor_forces, *self.limits)
+        return applied, rotor_forces - applied
+
+
 def rotor_forces_to_wrenches(params: RobotParams, rotor_forces: ArrayLike) -> np.ndarray:
     """Body wrenches (2, 6) ``[fx, fy, fz, τx, τy, τz]`` of both drones from 8 rotor forces (N)."""
-    forces = as_vector(rotor_forces, 8, "rotor_forces").reshape(2, 4)
-    wrenches = np.zeros((2, 6))
-    wrenches[:, 2:] = forces @ mixer_matrix(params).T
-    return wrenches
+    return Mixer(params).wrenches(as_vector(rotor_forces, 8, "rotor_forces"))
 
 
 def wrenches_to_rotor_forces(
@@ -53,9 +80,7 @@ def wrenches_to_rotor_forces(
     No limit is applied: see :func:`clip_rotor_forces`.
     """
     f = as_vector(thrusts, 2, "thrusts")
-    tau = as_vector(torques, 6, "torques").reshape(2, 3)
-    inverse = np.linalg.inv(mixer_matrix(params))
-    return np.concatenate([inverse @ np.concatenate([[f[i]], tau[i]]) for i in range(2)])
+    return Mixer(params).rotor_forces(f, as_vector(torques, 6, "torques"))
 
 
 @dataclass(frozen=True)
@@ -90,6 +115,4 @@ def clip_rotor_forces(
     params: RobotParams, rotor_forces: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
     """Clip 8 rotor forces to [rotor_force_min, rotor_force_max]; return (applied, excess) (N)."""
-    commanded = as_vector(rotor_forces, 8, "rotor_forces")
-    applied = np.clip(commanded, params.rotor_force_min, params.rotor_force_max)
-    return applied, commanded - applied
+    return Mixer(params).clip(as_vector(rotor_forces, 8, "rotor_forces"))

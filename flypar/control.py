@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .allocation import mixer_matrix
+from .allocation import Mixer
 from .dynamics import total_mass
 from .errors import InputError
 from .evaluator import ModelEvaluator
@@ -131,9 +131,7 @@ class CascadeController:
         self._total_mass = total_mass(robot)
         self._drone_mass = robot.params.drone_mass
         self._offsets = np.array(robot.params.offsets)
-        self._mixer = mixer_matrix(robot.params)
-        self._mixer_inverse = np.linalg.inv(self._mixer)
-        self._limits = (robot.params.rotor_force_min, robot.params.rotor_force_max)
+        self.mixer = Mixer(robot.params)
         self._q_p, self._q_a, self._rolls = list(Q_P), list(Q_A), [PHI1, PHI2]
         self._fy, self._fz = [0, 2], [1, 3]  # rows of f_u: each drone's y and z force
         self._attitude_derivative = FilteredDerivative(
@@ -217,8 +215,7 @@ class CascadeController:
     def allocate(self, terms, f, tau):
         """Rotor forces (8,) of (f, τ) by the mixer's inverse, and the model's q̈9 (9,)
         under those forces clipped to the limits (eq. 15), for the state estimator."""
-        body = np.array([[f[0], tau[0], tau[1], tau[2]], [f[1], tau[3], tau[4], tau[5]]])
-        rotor_forces = (body @ self._mixer_inverse.T).ravel()
-        wrench = np.clip(rotor_forces, *self._limits).reshape(2, 4) @ self._mixer.T
-        generalized = terms.J_f.T @ wrench[:, 0] + terms.J_tau.T @ wrench[:, 1:].ravel()
+        rotor_forces = self.mixer.rotor_forces(f, tau)
+        wrench = self.mixer.wrenches(self.mixer.clip(rotor_forces)[0])
+        generalized = terms.J_f.T @ wrench[:, 2] + terms.J_tau.T @ wrench[:, 3:].ravel()
         return rotor_forces, terms.M_llt.solve(generalized - terms.c)

@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .kinematics import check_singularity, planar_projection
+from .kinematics import chain_jacobian_from, check_singularity, planar_projection
 from .model import PHI, PHI1, PHI2, PSI, Q_A, Q_P, THETA, X
 from .validation import as_vector
 
@@ -190,17 +190,13 @@ def _chain_jacobian_and_drift(robot: Robot, state: State) -> tuple[np.ndarray, n
 
     Needs the joint Jacobians and forward kinematics of ``state`` in ``robot.data``.
     """
-    model, data = robot.model, robot.data
-    J_p = np.empty((4, 4))
     drift = np.empty(4)
     for row, joint in ((0, "joint1"), (2, "joint2")):
-        jid = robot.joint_ids[joint]
-        J_joint = pin.getJointJacobian(model, data, jid, WORLD_ALIGNED)
-        J_p[row : row + 2] = (J_joint[1:3] @ state.S)[:, list(Q_P)]
-        drift[row : row + 2] = pin.getClassicalAcceleration(model, data, jid, WORLD_ALIGNED).linear[
-            1:3
-        ]
-    return J_p, drift
+        acceleration = pin.getClassicalAcceleration(
+            robot.model, robot.data, robot.joint_ids[joint], WORLD_ALIGNED
+        )
+        drift[row : row + 2] = acceleration.linear[1:3]
+    return chain_jacobian_from(robot, state.S), drift
 
 
 def chain_dynamics(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarray, np.ndarray]:

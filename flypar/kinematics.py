@@ -74,7 +74,14 @@ def chain_jacobian(robot: Robot, q9: ArrayLike) -> np.ndarray:
     """
     planar = planar_projection(as_vector(q9, 9, "q9"))
     q = robot.to_pinocchio(planar)
-    S = robot.velocity_map(planar, q)
+    return chain_jacobian_from(robot, robot.velocity_map(planar, q))
+
+
+def chain_jacobian_from(robot: Robot, S: np.ndarray) -> np.ndarray:
+    """J_p (4, 4) from the velocity map ``S`` (15, 9) of a planar state.
+
+    Needs that state's joint Jacobians in ``robot.data`` (``velocity_map`` leaves them).
+    """
     J_p = np.empty((4, 4))
     for row, joint in ((0, "joint1"), (2, "joint2")):
         J_joint = pin.getJointJacobian(

@@ -39,7 +39,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .allocation import Saturation, mixer_matrix
+from .allocation import Mixer, Saturation
 from .errors import InputError, SimulationError
 from .model import Robot
 from .validation import as_vector
@@ -115,9 +115,7 @@ class Plant:
         self._ff2 = slice(i.drone2_v, i.drone2_v + 6)
         self._root = slice(0, 6)  # B1's free-flyer in the independent velocity (9,)
         self._drone1_frame = robot.frame_ids["drone1_com"]
-        p = robot.params
-        self._mixer = mixer_matrix(p)
-        self._limits = (p.rotor_force_min, p.rotor_force_max)
+        self._mixer = Mixer(robot.params)
         self._step = np.zeros(self.model.nv)
         self.saturations: list[Saturation] = []
         self.applied_rotor_forces = np.zeros(8)
@@ -282,16 +280,13 @@ class Plant:
         if (rotor_forces is None) == (wrenches is None):
             raise InputError("give either rotor_forces (8,) or wrenches (2, 6), not both or none")
         if rotor_forces is not None:
-            commanded = as_vector(rotor_forces, 8, "rotor_forces")
-            applied = np.clip(commanded, *self._limits)
-            excess = commanded - applied
+            applied, excess = self._mixer.clip(as_vector(rotor_forces, 8, "rotor_forces"))
             if excess.any():
                 rotors = tuple(int(k) for k in np.flatnonzero(excess))
                 saturation = Saturation(self.time, rotors, excess)
                 self.saturations.append(saturation)
             self.applied_rotor_forces = applied
-            w = np.zeros((2, 6))
-            w[:, 2:] = applied.reshape(2, 4) @ self._mixer.T  # see allocation.py
+            w = self._mixer.wrenches(applied)
         else:
             w = np.asarray(wrenches, dtype=float)
             if w.shape != (2, 6) or not np.all(np.isfinite(w)):

@@ -354,12 +354,8 @@ def simulate(
                 log["rotor_forces"][k] = plant.applied_rotor_forces
                 if saturation is not None:
                     log["saturated"][k, list(saturation.rotors)] = True
-            elif failure is None:
-                log["rotor_forces"][k] = np.clip(
-                    log["rotor_forces_commanded"][k],
-                    robot.params.rotor_force_min,
-                    robot.params.rotor_force_max,
-                )
+            elif failure is None:  # the last row: what the plant would apply
+                log["rotor_forces"][k] = cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
             if failure is not None:
                 break
             if bar is not None and k % 100 == 0:
