@@ -5,7 +5,7 @@ BIN     = $(VENV)/bin
 OUT    ?= out
 STAMP   = $(VENV)/.installed
 
-.PHONY: run test lint bench urdf clean
+.PHONY: run test lint bench urdf notebook clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,8 +13,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# the main job's own folder: re-running it replaces its previous result
 run: $(STAMP)
-	$(BIN)/flypar square --out $(OUT)/square
+	$(BIN)/flypar square --out $(OUT)/square --overwrite
 
 test: $(STAMP)
 	$(BIN)/ruff check flypar tests bench
@@ -25,6 +26,11 @@ lint: $(STAMP)
 
 urdf: $(STAMP)
 	$(BIN)/flypar urdf
+
+# the walkthroughs in Jupyter (installs the `notebook` extra on first use)
+notebook: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,notebook]'
+	$(BIN)/jupyter notebook notebooks/
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache *.egg-info

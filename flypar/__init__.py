@@ -10,41 +10,61 @@ a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
 15
 """
 
+from .control import CascadeController, ControllerSettings, Gains
 from .equilibrium import HoverEquilibrium, hover_equilibrium
 from .errors import (
     DivergenceError,
     FlyparError,
     InputError,
+    ModelMismatchError,
+    OutputError,
     ParameterError,
     ResourceError,
+    SchedulerError,
     SimulationError,
     SingularityError,
     TrajectoryError,
 )
-from .model import COORDINATES, Robot, default_configuration, load_robot
+from .estimator import EstimatorSettings
+from .model import COORDINATES, Q_P, Robot, default_configuration, load_robot
 from .params import RobotParams
 from .plant import Plant
-from .sim import Result, simulate
+from .sensors import SensorSettings
+from .sim import Result, SimulationOptions, simulate
+from .trajectory import Trajectory, hold, square
 
 __version__ = "0.1.0"
 
 __all__ = [
     "COORDINATES",
+    "CascadeController",
+    "ControllerSettings",
     "DivergenceError",
+    "EstimatorSettings",
     "FlyparError",
+    "Gains",
     "HoverEquilibrium",
     "InputError",
+    "ModelMismatchError",
+    "OutputError",
     "ParameterError",
     "Plant",
+    "Q_P",
     "Result",
     "ResourceError",
     "Robot",
     "RobotParams",
+    "SchedulerError",
+    "SensorSettings",
     "SimulationError",
+    "SimulationOptions",
     "SingularityError",
+    "Trajectory",
     "TrajectoryError",
     "default_configuration",
+    "hold",
     "hover_equilibrium",
     "load_robot",
     "simulate",
+    "square",
 ]

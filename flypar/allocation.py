@@ -1,4 +1,4 @@
-"""Rotor allocation (paper §3.1): the mixer of robot.md, its inverse, and the rotor limits.
+"""Rotor allocation (paper §3.1): the mixer of docs/model.md, its inverse, and the rotor limits.
 
 Each drone has four rotors in a "+" layout: rotor k at angle (k − 1)·90° from the
 body +x axis, at distance L (``arm_length``); rotors 1 and 3 spin one way, 2 and

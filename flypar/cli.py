@@ -3,18 +3,22 @@
 ``flypar square`` and ``flypar stabilise`` (alias ``stabilize``) run the paper's
 closed-loop experiments (§5.3, §5.2), print their summary and write the log and
 figures; ``flypar model`` prints the robot's summary and draws its default pose;
-``flypar urdf`` regenerates the URDF from parameters. Every subcommand takes
-``--params FILE`` (robot parameters as TOML). Bad input prints the usage line
-and a message, and exits with status 2.
+``flypar urdf`` writes the URDF generated from parameters; ``flypar params`` and
+``flypar gains`` print complete TOML templates; ``flypar sweep`` runs Monte Carlo
+sweeps. Every subcommand takes ``--params FILE`` (robot parameters as TOML). Bad
+input prints the subcommand's usage line and a message, and exits with status 2,
+before any simulation time is spent; a closed output pipe ends the command quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import sys
 from pathlib import Path
 
-from .errors import FlyparError
+from .errors import FlyparError, InputError
 
 
 def _add_params(parser: argparse.ArgumentParser) -> None:
@@ -33,10 +37,27 @@ def _load_params(args: argparse.Namespace):
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
+    from .params import RobotParams
     from .urdf import DEFAULT_URDF, write_urdf
 
-    path = write_urdf(args.out or DEFAULT_URDF, _load_params(args))
+    params = _load_params(args)
+    if args.out is None and params != RobotParams():
+        raise InputError(
+            f"{args.params} differs from the default parameters, and without --out the "
+            f"packaged {DEFAULT_URDF.name} would be rewritten: give --out FILE"
+        )
+    path = write_urdf(args.out or DEFAULT_URDF, params)
     print(f"wrote {path}")
+    return 0
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    print(_load_params(args).to_toml(comments=True), end="")
+    return 0
+
+
+def _cmd_gains(args: argparse.Namespace) -> int:
+    print(_load_gains(args).to_toml(comments=True), end="")
     return 0
 
 
@@ -77,35 +98,75 @@ _non_negative = _bounded(float, 0.0, True, "a non-negative number")
 _count = _bounded(int, 1, True, "at least 1")
 
 
+def _noise(text: str) -> float:
+    """An argparse type: a measurement noise half-width in [0, NOISE_MAX] (m or rad)."""
+    from .sim import NOISE_MAX
+
+    value = _non_negative(text)
+    if value > NOISE_MAX:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a measurement noise: at most {NOISE_MAX:g} (m or rad)"
+        )
+    return value
+
+
+def _gain(text: str) -> tuple[str, float]:
+    """An argparse type: ``NAME=VALUE`` of one gain."""
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=VALUE, e.g. chain=4")
+    return name.strip(), _positive(value)
+
+
+def _load_gains(args: argparse.Namespace):
+    from dataclasses import asdict
+
+    from .control import Gains
+
+    values = asdict(Gains.load(args.gains)) if getattr(args, "gains", None) else {}
+    values |= dict(getattr(args, "gain", None) or [])
+    return Gains.from_dict(values)
+
+
+def _progress(args: argparse.Namespace) -> bool:
+    """Show a progress bar: not asked to be quiet, and the bar's stream is a terminal."""
+    return not args.quiet and sys.stderr.isatty()
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .errors import DivergenceError
+    from .output import prepare_folder
     from .sim import simulate, summary_table
 
     scenario = "stabilise" if args.command in ("stabilise", "stabilize") else "square"
+    params, gains = _load_params(args), _load_gains(args)
+    out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
+    save = {"formats": args.format, "dpi": args.dpi}
     try:
         result = simulate(
             scenario,
-            params=_load_params(args),
-            t_e=args.te,
+            params=params,
+            gains=gains,
+            t_e=getattr(args, "te", 3.0),
             noise=args.noise,
             seed=args.seed,
             duration=args.duration,
             perturbation_compensation=not args.no_perturbation_compensation,
-            progress=not args.quiet,
+            progress=_progress(args),
         )
     except DivergenceError as exc:
         print(f"flypar {args.command}: {exc}", file=sys.stderr)
         if exc.result is not None:
-            paths = exc.result.save(args.out)
+            paths = exc.result.save(out, **save)
             print(
                 f"wrote the partial run ({', '.join(sorted(p.name for p in paths.values()))}) "
-                f"to {args.out}/",
+                f"to {out}/",
                 file=sys.stderr,
             )
         return 1
+    paths = result.save(out, **save)  # the results first: a closed pipe cannot lose them
     print(summary_table(result.summary))
-    paths = result.save(args.out)
-    print(f"wrote {', '.join(sorted(p.name for p in paths.values()))} to {args.out}/")
+    print(f"wrote {', '.join(sorted(p.name for p in paths.values()))} to {out}/")
     if args.viz:
         from .model import load_robot
         from .viz import replay
@@ -115,29 +176,49 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
-    _add_params(parser)
+def _add_gain_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--te",
-        type=_positive,
-        default=3.0,
-        metavar="S",
-        help="time per edge of the square (s, default 3)",
+        "--gains",
+        metavar="FILE",
+        type=Path,
+        help="controller gains as TOML (`flypar gains --template` prints one)",
     )
     parser.add_argument(
+        "--gain",
+        metavar="NAME=VALUE",
+        type=_gain,
+        action="append",
+        help="set one gain (rad/s), over --gains: roll, yaw_pitch, chain, lateral or "
+        "damping; repeat for several, e.g. --gain chain=4 --gain roll=25",
+    )
+
+
+def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
+    _add_params(parser)
+    _add_gain_flags(parser)
+    if scenario == "square":
+        parser.add_argument(
+            "--te",
+            type=_positive,
+            default=3.0,
+            metavar="S",
+            help="time per edge of the square (s, default 3)",
+        )
+    parser.add_argument(
         "--noise",
-        type=_non_negative,
+        type=_noise,
         default=1e-3,
         metavar="X",
         help="half-width of the uniform measurement noise (m or rad, default "
-        "1e-3; 0 = ideal sensors, no encoder quantisation)",
+        "1e-3, at most 0.1; 0 = ideal sensors, no encoder quantisation)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    default = "6" if scenario == "stabilise" else "3 + 4 te + 1"
     parser.add_argument(
         "--duration",
         type=_positive,
         metavar="S",
-        help="length of the run (s; default 6 for stabilise, 3 + 4 te + 1 for square)",
+        help=f"length of the run (s, default {default}); the summary says its window",
     )
     parser.add_argument(
         "--no-perturbation-compensation", action="store_true", help="switch eq. (29) off"
@@ -146,17 +227,40 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
         "--out",
         metavar="DIR",
         default=f"out/{scenario}",
-        help=f"output folder (default: out/{scenario})",
+        help=f"output folder (default: out/{scenario}); one that holds another run is "
+        "refused unless --overwrite",
+    )
+    parser.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
+    parser.add_argument(
+        "--format",
+        type=_formats,
+        default=("png",),
+        metavar="LIST",
+        help="figure formats, comma-separated: png, pdf, svg (default png)",
+    )
+    parser.add_argument(
+        "--dpi", type=_count, default=120, metavar="N", help="figure resolution (default 120)"
     )
     parser.add_argument("--viz", action="store_true", help="replay the run in Meshcat afterwards")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _formats(text: str) -> tuple[str, ...]:
+    from .output import parse_formats
+
+    try:
+        return parse_formats(text)
+    except FlyparError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _noise_list(text: str) -> list[float]:
-    values = [_non_negative(part) for part in text.split(",") if part.strip()]
-    if not values:
-        raise argparse.ArgumentTypeError("give at least one noise level, e.g. 1e-3,1e-2")
-    return values
+    parts = text.split(",")
+    if any(not part.strip() for part in parts):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} has an empty entry: give noise levels like 1e-3,1e-2"
+        )
+    return [_noise(part.strip()) for part in parts]
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -168,12 +272,17 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         t_e=args.te,
         duration=args.duration,
         params=_load_params(args) if args.params else None,
+        gains=_load_gains(args) if (args.gains or args.gain) else None,
         workers=args.workers,
         scheduler=args.scheduler,
         out=args.out,
-        progress=not args.quiet,
+        resume=args.resume,
+        overwrite=args.overwrite,
+        progress=_progress(args),
     )
-    print(markdown(result.table), end="")
+    print(markdown(result.table, result.runs), end="")
+    if result.skipped:
+        print(f"resumed: {result.skipped} runs were already in {args.out}/runs.csv")
     print(f"wrote {', '.join(sorted(p.name for p in result.paths.values()))} to {args.out}/")
     if result.interrupted:
         done = len(result.runs)
@@ -184,27 +293,38 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flypar`` command."""
+    from . import __version__
+
     parser = argparse.ArgumentParser(
         prog="flypar",
         description="Model, simulate and control the flying parallel robot (Six et al. 2017).",
     )
+    parser.add_argument("--version", action="version", version=f"flypar {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    p = sub.add_parser("square", help="track the square of paper §5.3 (the main job)")
-    _add_run_flags(p, "square")
-    p.set_defaults(func=_cmd_run)
-    p = sub.add_parser(
-        "stabilise", aliases=["stabilize"], help="stabilise from level drones, paper §5.2"
+
+    def command(name: str, func, help: str, aliases=()) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, aliases=list(aliases), help=help, description=help)
+        p.set_defaults(func=func, parser=p)
+        return p
+
+    _add_run_flags(
+        command("square", _cmd_run, "track the square of paper §5.3 (the main job)"), "square"
     )
-    _add_run_flags(p, "stabilise")
-    p.set_defaults(func=_cmd_run)
-    p = sub.add_parser("sweep", help="Monte Carlo robustness: the square for noise levels × seeds")
+    _add_run_flags(
+        command(
+            "stabilise", _cmd_run, "stabilise from level drones, paper §5.2", aliases=["stabilize"]
+        ),
+        "stabilise",
+    )
+    p = command("sweep", _cmd_sweep, "Monte Carlo robustness: the square for noise levels × seeds")
     _add_params(p)
+    _add_gain_flags(p)
     p.add_argument(
         "--noise",
         type=_noise_list,
         default=[1e-3, 3e-3, 1e-2],
         metavar="LIST",
-        help="comma-separated noise half-widths (default 1e-3,3e-3,1e-2)",
+        help="comma-separated noise half-widths, each in [0, 0.1] (default 1e-3,3e-3,1e-2)",
     )
     p.add_argument(
         "--seeds",
@@ -223,35 +343,86 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786"
     )
-    p.add_argument("--out", metavar="DIR", default="out/sweep", help="output folder")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="out/sweep",
+        help="output folder (default out/sweep); one that holds a sweep is refused unless "
+        "--resume or --overwrite",
+    )
+    group = p.add_mutually_exclusive_group()
+    group.add_argument(
+        "--resume", action="store_true", help="skip the runs already in --out/runs.csv"
+    )
+    group.add_argument("--overwrite", action="store_true", help="replace the sweep in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_sweep)
-    p = sub.add_parser("model", help="print the robot's summary and draw its default pose")
+    p = command("model", _cmd_model, "print the robot's summary and draw its default pose")
     _add_params(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
-    p.set_defaults(func=_cmd_model)
-    p = sub.add_parser("urdf", help="write the URDF generated from the parameters")
+    p = command("urdf", _cmd_urdf, "write the URDF generated from the parameters")
     _add_params(p)
     p.add_argument(
         "--out",
         metavar="FILE",
         type=Path,
-        help="URDF file to write (default: urdf/flying_parallel_robot.urdf)",
+        help="URDF file to write (default, and only with the default parameters: the "
+        "packaged urdf/flying_parallel_robot.urdf)",
     )
-    p.set_defaults(func=_cmd_urdf)
+    p = command(
+        "params", _cmd_params, "print the robot parameters as TOML, every field with its unit"
+    )
+    _add_params(p)
+    p.add_argument(
+        "--template", action="store_true", help="the defaults (the same as without --params)"
+    )
+    p = command("gains", _cmd_gains, "print the controller gains as TOML, with their units")
+    _add_gain_flags(p)
+    p.add_argument(
+        "--template", action="store_true", help="the defaults (the same as without --gains)"
+    )
     return parser
+
+
+#: A negative number, as argparse would mistake for an option (``-1e-3``, ``-.5``).
+_NEGATIVE = re.compile(r"^-(\d|\.\d)")
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--flag -1e-3`` → ``--flag=-1e-3``, so that argparse reads the value and checks it."""
+    joined: list[str] = []
+    for token in argv:
+        if (
+            joined
+            and _NEGATIVE.match(token)
+            and joined[-1].startswith("--")
+            and "=" not in joined[-1]
+        ):
+            joined[-1] = f"{joined[-1]}={token}"
+        else:
+            joined.append(token)
+    return joined
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the ``flypar`` command with ``argv``; return its exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(
+        _join_negative_values(sys.argv[1:] if argv is None else argv)
+    )
+    if unknown:  # refused by the subcommand, with its own usage line
+        args.parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         return args.func(args)
     except FlyparError as exc:
-        parser.print_usage(sys.stderr)
+        args.parser.print_usage(sys.stderr)
         print(f"flypar {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader closed the pipe (``flypar square | head``): stop quietly; the
+        # results were written before anything was printed
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

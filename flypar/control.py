@@ -27,13 +27,15 @@ Every matrix comes from Pinocchio at the measured state, each tick, through
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .allocation import Mixer
+from .config import check_keys, read_toml, to_toml
 from .dynamics import total_mass
-from .errors import InputError
+from .errors import ParameterError
 from .evaluator import ModelEvaluator
 from .filters import FilteredDerivative
 from .model import PHI1, PHI2, Q_A, Q_P, Robot
@@ -47,23 +49,52 @@ def pd_gains(natural_pulsation: float, damping: float = 1.0) -> tuple[float, flo
 
 @dataclass(frozen=True)
 class Gains:
-    """Natural pulsations (rad/s) of the loops; each loop has damping ``damping``."""
+    """Natural pulsations (rad/s) of the loops; each loop has damping ``damping``.
+
+    Each loop's PD gains are ``K_p = ωn²``, ``K_d = 2 ζ ωn`` (paper §5.1). Read
+    them from TOML with :meth:`load` (``flypar gains --template`` prints one).
+    """
 
     roll: float = 20.0
-    """Drone rolls φ1, φ2 (attitude loop)."""
+    """ωn of the drone rolls φ1, φ2, attitude loop (rad/s)."""
     yaw_pitch: float = 7.0
-    """ψ and θ (attitude loop)."""
+    """ωn of ψ and θ, attitude loop (rad/s)."""
     chain: float = 3.0
-    """Passive chain q_p = [y, z, φ, q21]."""
+    """ωn of the passive chain q_p = [y, z, φ, q21] (rad/s)."""
     lateral: float = 2.0
-    """CoM along x (lateral loop)."""
+    """ωn of the CoM along x, lateral loop (rad/s)."""
     damping: float = 1.0
+    """ζ, damping ratio of every loop (1 = critical)."""
 
     def __post_init__(self) -> None:
         for name in ("roll", "yaw_pitch", "chain", "lateral", "damping"):
             value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(name, value, "gain must be a number")
             if not (np.isfinite(value) and value > 0.0):
-                raise InputError(f"gain {name!r} must be a positive number, got {value!r}")
+                raise ParameterError(name, value, "gain must be a positive number")
+            object.__setattr__(self, name, float(value))
+
+    def to_toml(self, comments: bool = True) -> str:
+        """The gains as a TOML document (with each field's meaning and unit)."""
+        return to_toml(self, "flypar controller gains: natural pulsations (rad/s)", comments)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> Gains:
+        """Build from a mapping of field names; the others keep their defaults."""
+        check_keys(cls, values)
+        return cls(**values)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Gains:
+        """Read gains from a TOML file (fields not in the file keep their defaults).
+
+        Raises
+        ------
+        ParameterError
+            A missing or malformed file, an unknown key, or a gain that is not positive.
+        """
+        return cls.from_dict(read_toml(path))
 
     def attitude(self) -> tuple[np.ndarray, np.ndarray]:
         """(K_pa, K_da) diagonals (4,) for q_a = [ψ, θ, φ1, φ2]."""

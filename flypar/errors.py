@@ -33,6 +33,28 @@ class ResourceError(FlyparError, FileNotFoundError):
     """A file the package needs (the hector quadrotor of example-robot-data, a URDF) is missing."""
 
 
+class ModelMismatchError(FlyparError, ValueError):
+    """A URDF file does not describe the robot of the given parameters."""
+
+
+class OutputError(FlyparError, OSError):
+    """An output folder cannot be written, or holds another run's results.
+
+    Attributes
+    ----------
+    path : str
+        The offending path.
+    """
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = str(path)
+        super().__init__(f"output {self.path}: {reason}")
+
+
+class SchedulerError(FlyparError, ConnectionError):
+    """A Dask scheduler cannot be reached."""
+
+
 class InputError(FlyparError, ValueError):
     """An array passed to a public function has the wrong shape or holds NaN or inf."""
 

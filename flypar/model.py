@@ -28,9 +28,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .errors import ResourceError
+from .errors import ModelMismatchError, ResourceError
 from .params import RobotParams, example_robot_data_share
-from .urdf import CUT_FRAMES, DEFAULT_URDF, urdf_string
+from .urdf import CUT_FRAMES, urdf_string
 from .validation import as_vector
 
 if TYPE_CHECKING:
@@ -49,7 +49,7 @@ Q_A = (PSI, THETA, PHI1, PHI2)
 
 
 def default_configuration() -> np.ndarray:
-    """robot.md's start pose (9,): p3 = (0, 0, 1.5) m, φ = q21 = 60°, drones level."""
+    """The default start pose (9,): p3 = (0, 0, 1.5) m, φ = q21 = 60°, drones level."""
     return np.array([0.0, 0.0, 1.5, 0.0, 0.0, np.pi / 3, np.pi / 3, 0.0, 0.0])
 
 
@@ -385,7 +385,7 @@ class Robot:
         m = self.model
         lines = [
             "flying parallel robot (Six et al., IFAC 2017)",
-            f"  URDF             {self.urdf_path or '(generated in memory)'}",
+            f"  URDF             {self.urdf_path or '(generated from the parameters)'}",
             f"  Pinocchio        {pin.__version__}: nq = {m.nq}, nv = {m.nv}, "
             f"{m.njoints - 1} joints, {m.nbodies - 1} bodies",
             f"  loop constraint  6D weld {CUT_FRAMES[0]} ↔ {CUT_FRAMES[1]} "
@@ -409,27 +409,80 @@ def load_robot(params: RobotParams | None = None, urdf: str | Path | None = None
     Parameters
     ----------
     params : RobotParams, optional
-        Robot parameters; robot.md's defaults when ``None``. With default
-        parameters the checked-in URDF is read; otherwise a URDF is generated
-        in memory from ``params``.
+        Robot parameters; the project's defaults (docs/model.md) when ``None``.
+        The model is always that of ``params``: it is built from the URDF text
+        generated from them (:func:`flypar.urdf.urdf_string`), never from a file
+        that may have been regenerated with other parameters.
     urdf : path, optional
-        Read this URDF file instead (it must have been generated from ``params``).
+        Read this URDF file instead. It must describe the robot of ``params``:
+        its masses, inertias and joint and frame placements are checked against
+        the model generated from ``params``.
 
     Returns
     -------
     Robot
+
+    Raises
+    ------
+    ResourceError
+        If ``urdf`` does not exist.
+    ModelMismatchError
+        If the file ``urdf`` is not the robot of ``params`` (names the first difference).
     """
     params = RobotParams() if params is None else params
-    if urdf is not None:
-        path = Path(urdf)
-        if not path.is_file():
-            raise ResourceError(f"URDF file {path} does not exist")
-        model = pin.buildModelFromUrdf(str(path))
-        return Robot(params, model, path)
-    if params == RobotParams() and DEFAULT_URDF.is_file():
-        return Robot(params, pin.buildModelFromUrdf(str(DEFAULT_URDF)), DEFAULT_URDF)
-    model = pin.buildModelFromXML(urdf_string(params))
-    return Robot(params, model, None)
+    text = urdf_string(params)
+    expected = pin.buildModelFromXML(text)
+    if urdf is None:
+        return Robot(params, expected, None)
+    path = Path(urdf)
+    if not path.is_file():
+        raise ResourceError(f"URDF file {path} does not exist")
+    model = pin.buildModelFromUrdf(str(path))
+    difference = model_difference(model, expected)
+    if difference is not None:
+        raise ModelMismatchError(
+            f"{path} is not the robot of the given parameters: {difference}; regenerate it "
+            "with `flypar urdf --params FILE --out FILE`, or load the robot without a file"
+        )
+    return Robot(params, model, path)
+
+
+def model_difference(model: pin.Model, expected: pin.Model, tol: float = 1e-9) -> str | None:
+    """The first difference between two Pinocchio models of the robot, or ``None``.
+
+    Compares the joints (names and placements), the bodies' inertias (mass, CoM,
+    rotational inertia) and the frames' placements, to ``tol``.
+    """
+    if list(model.names) != list(expected.names):
+        return f"joints {list(model.names)} instead of {list(expected.names)}"
+    for j, name in enumerate(expected.names):
+        if j == 0:
+            continue
+        have, want = model.inertias[j], expected.inertias[j]
+        if abs(have.mass - want.mass) > tol:
+            return (
+                f"the mass carried by joint {name!r} is {have.mass:.6g} kg, "
+                f"the parameters give {want.mass:.6g} kg"
+            )
+        if not np.allclose(have.lever, want.lever, rtol=0.0, atol=tol) or not np.allclose(
+            have.inertia, want.inertia, rtol=0.0, atol=tol
+        ):
+            return f"the inertia carried by joint {name!r} differs"
+        if not model.jointPlacements[j].isApprox(expected.jointPlacements[j], tol):
+            return (
+                f"joint {name!r} sits at {model.jointPlacements[j].translation.round(6)}, "
+                f"the parameters give {expected.jointPlacements[j].translation.round(6)} (m)"
+            )
+    for frame in expected.frames:
+        if not model.existFrame(frame.name):
+            return f"frame {frame.name!r} is missing"
+        other = model.frames[model.getFrameId(frame.name)]
+        if not other.placement.isApprox(frame.placement, tol):
+            return (
+                f"frame {frame.name!r} sits at {other.placement.translation.round(6)}, "
+                f"the parameters give {frame.placement.translation.round(6)} (m)"
+            )
+    return None
 
 
 def load_visual_model(robot: Robot) -> pin.GeometryModel:

@@ -1,4 +1,4 @@
-"""Robot parameters: robot.md's defaults, validation, TOML in and out.
+"""Robot parameters: the project's defaults (docs/model.md), validation, TOML in and out.
 
 The drone's mass and inertia are those of the hector quadrotor shipped by the
 ``example-robot-data`` package, read from its URDF at run time.
@@ -9,19 +9,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib.metadata
-import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .config import check_keys, read_toml, to_toml
 from .errors import ParameterError, ResourceError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 #: Path of the hector quadrotor inside example-robot-data's share folder.
 HECTOR_URDF = "example-robot-data/robots/hector_description/robots/quadrotor_base.urdf"
@@ -92,7 +87,7 @@ def _hector_inertia() -> tuple[tuple[float, float, float], ...]:
 class RobotParams:
     """Physical parameters of the flying parallel robot (SI units).
 
-    Defaults are those of ``robot.md``; the drone's mass and inertia default to
+    Defaults are the project's (docs/model.md); the drone's mass and inertia default to
     the hector quadrotor of example-robot-data. All fields are validated on
     construction and a :class:`~flypar.errors.ParameterError` names the first
     bad one.
@@ -190,21 +185,17 @@ class RobotParams:
 
     @property
     def offsets(self) -> tuple[float, float]:
-        """Signed joint-to-CoM offsets (d_1, d_2) = (+d, −d) of robot.md (m)."""
+        """Signed joint-to-CoM offsets (d_1, d_2) = (+d, −d) of docs/model.md (m)."""
         return self.joint_offset, -self.joint_offset
 
     # -- TOML ---------------------------------------------------------------
-    def to_toml(self) -> str:
-        """The parameters as a TOML document, one key per field."""
-        lines = ["# flypar robot parameters (SI units)"]
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name == "drone_inertia":
-                rows = ", ".join("[" + ", ".join(repr(x) for x in row) + "]" for row in value)
-                lines.append(f"{f.name} = [{rows}]")
-            else:
-                lines.append(f"{f.name} = {value!r}")
-        return "\n".join(lines) + "\n"
+    def to_toml(self, comments: bool = False) -> str:
+        """The parameters as a TOML document, one key per field.
+
+        With ``comments`` every key is preceded by its meaning and unit: a
+        complete template to edit (``flypar params --template``).
+        """
+        return to_toml(self, "flypar robot parameters (SI units)", comments)
 
     def save(self, path: str | Path) -> None:
         """Write the parameters to ``path`` as TOML."""
@@ -217,12 +208,9 @@ class RobotParams:
         Raises
         ------
         ParameterError
-            On an unknown key or a bad value.
+            On an unknown key (with the nearest known one) or a bad value.
         """
-        known = {f.name for f in dataclasses.fields(cls)}
-        for key in values:
-            if key not in known:
-                raise ParameterError(key, values[key], f"unknown key; known keys: {sorted(known)}")
+        check_keys(cls, values)
         return cls(**values)
 
     @classmethod
@@ -235,13 +223,4 @@ class RobotParams:
             If the file is missing or not valid TOML (``field == "file"``), or on
             an unknown key or bad value.
         """
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ParameterError("file", str(path), f"cannot be read ({exc.strerror})") from exc
-        try:
-            values = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError("file", str(path), f"is not valid TOML: {exc}") from exc
-        return cls.from_dict(values)
+        return cls.from_dict(read_toml(path))

@@ -128,8 +128,39 @@ def figure_rolls(result):
     return fig
 
 
+def _corner_times(result) -> np.ndarray:
+    """Times (s) of the trajectory's waypoints (the square's start and corners), in the run."""
+    trajectory = result.trajectory
+    if trajectory is None or not len(trajectory.durations):
+        return np.zeros(0)
+    times = trajectory.start + np.concatenate([[0.0], np.cumsum(trajectory.durations)])
+    return times[times <= result.t[-1] + 1e-9]
+
+
+def _mark_corners(ax, result, labels: bool = False) -> None:
+    """Vertical lines at the trajectory's start and corners (labelled on ``ax`` if asked)."""
+    times = _corner_times(result)
+    for k, tc in enumerate(times):
+        ax.axvline(tc, color="0.5", lw=0.8, ls=":", zorder=0)
+        if labels:
+            text = "start" if k == 0 else ("end" if k == len(times) - 1 else f"corner {k}")
+            ax.annotate(
+                text,
+                (tc, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(2, -2),
+                textcoords="offset points",
+                fontsize=7,
+                color="0.35",
+                va="top",
+            )
+
+
 def figure_chain_errors(result):
-    """Fig. 6: errors of q_p = [y, z, φ, q21] against time (mm and mrad)."""
+    """Fig. 6: errors of q_p = [y, z, φ, q21] against time (mm and mrad).
+
+    Dotted lines mark the start of the trajectory (the square) and its corners.
+    """
     fig, (top, bottom) = _figure(nrows=2, figsize=(7, 5), sharex=True)
     t, e = result.t, result.q_p_error
     top.plot(t, 1e3 * e[:, 0], label="y")
@@ -141,69 +172,107 @@ def figure_chain_errors(result):
     bottom.set_xlabel("t (s)")
     top.set_title("passive chain errors (cf. paper Fig. 6)")
     for ax in (top, bottom):
-        ax.legend(fontsize=8)
+        _mark_corners(ax, result, labels=ax is top)
+        ax.legend(fontsize=8, loc="lower right")
         ax.grid(alpha=0.3)
     return fig
 
 
-def figure_path(result, robot=None):
-    """Fig. 7: desired and obtained effector path in the y–z plane, the chain at the corners."""
+#: Colour of the obtained path (distinct from the drones' blue and the desired red).
+OBTAINED = "black"
+MAGNIFIED = "tab:purple"
+#: Largest drawn size (m) of the magnified error in Fig. 7.
+MAGNIFIED_SIZE = 0.08
+
+
+def figure_path(result, robot=None, magnification: float | None = None):
+    """Fig. 7: desired and obtained effector path in the y–z plane, the chain at the corners.
+
+    A millimetre error is invisible on a 0.4 m square, so the error is also drawn
+    magnified: ``desired + magnification × (obtained − desired)``, by default the
+    largest of 1, 2, 5, 10, 20, … that draws the largest error within
+    :data:`MAGNIFIED_SIZE` on the figure.
+    """
     from .model import load_robot
 
     robot = robot or load_robot(result.params)
-    fig, ax = _figure(figsize=(6.5, 6))
-    ax.plot(
-        result.q_p_desired[:, 0],
-        result.q_p_desired[:, 1],
-        "--",
-        color="tab:red",
-        lw=1.5,
-        label="desired",
-    )
-    ax.plot(result.q[:, 1], result.q[:, 2], "-", color="tab:blue", lw=1.0, label="obtained")
-    trajectory = result.trajectory
-    if trajectory is not None and len(trajectory.durations):
-        corners = trajectory.start + np.concatenate([[0.0], np.cumsum(trajectory.durations)])
-        for tc in corners[:-1]:
-            k = min(int(np.searchsorted(result.t, tc)), len(result.t) - 1)
-            draw_chain(ax, robot, result.q[k], alpha=0.6)
-    ax.set_title("effector path, y–z plane (cf. paper Fig. 7)")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.grid(alpha=0.3)
+    fig, (ax, zoom) = _figure(ncols=2, figsize=(11, 4.6), width_ratios=(1.6, 1.0))
+    desired = result.q_p_desired[:, :2]
+    obtained = result.q[:, 1:3]
+    moving = _window_mask(result)
+    for axis in (ax, zoom):
+        axis.plot(*desired.T, "--", color="tab:red", lw=1.5, label="desired")
+        axis.plot(*obtained.T, "-", color=OBTAINED, lw=1.0, label="obtained")
+    error = obtained - desired
+    peak = float(np.abs(error[moving]).max()) if moving.any() else 0.0
+    if magnification is None and peak > 0:
+        steps = [m * 10.0**k for k in range(6) for m in (1.0, 2.0, 5.0)]
+        magnification = max([m for m in steps if m * peak <= MAGNIFIED_SIZE], default=1.0)
+    if magnification and magnification > 1:
+        shown = desired + magnification * error
+        zoom.plot(
+            *shown[moving].T, "-", color=MAGNIFIED, lw=1.0, label=f"error × {magnification:g}"
+        )
+    for k, tc in enumerate(_corner_times(result)[:-1]):
+        i = min(int(np.searchsorted(result.t, tc)), len(result.t) - 1)
+        label = "robot at the corners" if k == 0 else None
+        draw_chain(ax, robot, result.q[i], alpha=0.6, label=label)
+    ax.set_title("effector path and the robot, y–z plane (cf. paper Fig. 7)", fontsize=10)
+    zoom.set_title(f"the tool's path (largest y or z error {1e3 * peak:.2f} mm)", fontsize=10)
+    zoom.set_aspect("equal")
+    zoom.margins(0.08)
+    zoom.set_xlabel("y (m)")
+    for axis in (ax, zoom):
+        axis.legend(loc="lower right", fontsize=8)
+        axis.grid(alpha=0.3)
     return fig
+
+
+def _window_mask(result) -> np.ndarray:
+    start, end = result.options.window()
+    return (result.t >= start - 1e-9) & (result.t <= end + 1e-9)
 
 
 def figure_error_vs_rate(result):
-    """Fig. 8: effector tracking error and drone roll rates along the square."""
-    fig, ax = _figure(figsize=(7, 3.5))
-    start, end = result.options.window()
-    w = (result.t >= start) & (result.t <= end)
+    """Fig. 8: effector tracking error (top) and drone roll rates (bottom) along the window."""
+    fig, (top, bottom) = _figure(nrows=2, figsize=(7, 4.5), sharex=True)
+    w = _window_mask(result)
     t = result.t[w]
-    ax.plot(t, 1e3 * result.effector_error[w], color="tab:red", label="effector error")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("effector error (mm)", color="tab:red")
-    twin = ax.twinx()
-    twin.plot(t, result.drone_rates[w, 0], color="tab:blue", lw=0.8, label="dφ1/dt")
-    twin.plot(t, result.drone_rates[w, 1], color="tab:green", lw=0.8, label="dφ2/dt")
-    twin.set_ylabel("drone roll rate (rad/s)")
-    twin.legend(loc="upper right", fontsize=8)
-    ax.set_title("tracking error and drone angular velocity (cf. paper Fig. 8)")
-    ax.grid(alpha=0.3)
+    top.plot(t, 1e3 * result.effector_error[w], color="tab:red", label="effector error")
+    top.set_ylabel("effector error (mm)")
+    top.set_ylim(bottom=0.0)
+    bottom.plot(t, result.drone_rates[w, 0], color="tab:blue", lw=0.8, label="dφ1/dt")
+    bottom.plot(t, result.drone_rates[w, 1], color="tab:green", lw=0.8, label="dφ2/dt")
+    bottom.axhline(0.0, color="0.4", lw=0.6)
+    bottom.set_ylabel("drone roll rate (rad/s)")
+    bottom.set_xlabel("t (s)")
+    top.set_title("tracking error and drone angular velocity (cf. paper Fig. 8)")
+    for ax in (top, bottom):
+        _mark_corners(ax, result)
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
     return fig
 
 
-def result_figures(result, out: str | Path) -> dict[str, Path]:
-    """Write the run's figures to ``out`` as PNG; return their paths by name."""
+def result_figures(
+    result, out: str | Path, formats: tuple[str, ...] = ("png",), dpi: int = 120
+) -> dict[str, Path]:
+    """Write the run's figures to ``out``, one file per format; return their paths by name.
+
+    A name maps to the first format's file; the others are named ``NAME.FORMAT``.
+    """
     import matplotlib.pyplot as plt
 
     out = Path(out)
     makers = {"fig5_rolls": figure_rolls, "fig6_chain_errors": figure_chain_errors}
-    if result.options.scenario == "square":
+    if len(result.trajectory.durations if result.trajectory is not None else ()):
         makers |= {"fig7_path": figure_path, "fig8_error_vs_rate": figure_error_vs_rate}
     paths = {}
     for name, make in makers.items():
         fig = make(result)
-        paths[name] = out / f"{name}.png"
-        fig.savefig(paths[name], dpi=120)
+        for k, fmt in enumerate(formats):
+            path = out / f"{name}.{fmt}"
+            fig.savefig(path, dpi=dpi)
+            paths[name if k == 0 else f"{name}.{fmt}"] = path
         plt.close(fig)
     return paths

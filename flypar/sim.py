@@ -1,6 +1,6 @@
 """The closed loop of paper §5: plant, sensors and the cascade at 1 kHz, and its scenarios.
 
-``simulate("stabilise")`` (§5.2) starts from robot.md's unstable pose with level
+``simulate("stabilise")`` (§5.2) starts from the default unstable pose (docs/model.md) with level
 drones and holds q_p^d at the start values; ``simulate("square")`` (§5.3) does
 the same for ``SQUARE_START`` = 3 s, then runs the square, ``t_e`` seconds per
 edge. Each control period the sensors measure the plant, the controller computes
@@ -13,22 +13,23 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from .checks import check_flyable, check_trajectory, summary_window
 from .control import CascadeController, ControllerSettings, Gains
 from .errors import (
     DivergenceError,
     InputError,
     ParameterError,
     SimulationError,
-    TrajectoryError,
 )
 from .estimator import EstimatorSettings, StateEstimator
 from .kinematics import SINGULARITY_THRESHOLD
 from .model import PHI1, PHI2, Q_P, Robot, default_configuration, load_robot
+from .output import FIGURE_FORMATS
 from .params import RobotParams
 from .plant import Plant
 from .sensors import ENCODER_COUNTS, Sensors, SensorSettings
@@ -42,8 +43,8 @@ STABILISE_DURATION = 6.0
 SQUARE_TAIL = 1.0
 #: Default bound on the effector's tracking error (m) beyond which a run counts as diverged.
 DIVERGENCE_BOUND = 0.5
-#: Sampling period of the pre-run trajectory check (s).
-CHECK_PERIOD = 0.01
+#: Largest measurement noise half-width accepted (m or rad).
+NOISE_MAX = 0.1
 
 #: Columns of the log, in the order of ``Result.arrays()``: name → (shape per tick, unit, meaning).
 LOG_COLUMNS = {
@@ -70,7 +71,7 @@ LOG_COLUMNS = {
 
 @dataclass(frozen=True)
 class SimulationOptions:
-    """The options of :func:`simulate` (the CLI's flags)."""
+    """The options of :func:`simulate` (the CLI's flags), as the run used them."""
 
     scenario: str = "square"
     t_e: float = 3.0
@@ -81,6 +82,10 @@ class SimulationOptions:
     encoder_counts: int | None = ENCODER_COUNTS
     dt: float = 1e-3
     divergence_bound: float = DIVERGENCE_BOUND
+    summary_window: tuple[float, float] | None = None
+    """The summary's window (s), resolved before the run (:func:`flypar.checks.summary_window`)."""
+    window_reason: str = ""
+    """Why the window is what it is (the trajectory's motion, a hold's last second, ...)."""
 
     def resolved_duration(self) -> float:
         """The run's length (s): ``duration``, or the scenario's default."""
@@ -93,8 +98,11 @@ class SimulationOptions:
     def window(self) -> tuple[float, float]:
         """The interval (s) over which the summary's errors are computed.
 
-        Square: the trajectory, from 3 s to 3 + 4 t_e s. Stabilisation: its last second.
+        The window resolved before the run; by default the trajectory's motion
+        (the square: 3 s to 3 + 4 t_e s) or, for a hold, the run's last second.
         """
+        if self.summary_window is not None:
+            return self.summary_window
         end = self.resolved_duration()
         if self.scenario == "square":
             return SQUARE_START, min(SQUARE_START + 4.0 * self.t_e, end)
@@ -137,10 +145,25 @@ class Result:
         """The time series by name, as in :data:`LOG_COLUMNS`."""
         return {name: getattr(self, name) for name in LOG_COLUMNS}
 
-    def save(self, out: str | Path, figures: bool = True) -> dict[str, Path]:
-        """Write ``summary.json``, ``log.npz`` and (optionally) the figures to ``out``."""
+    def save(
+        self,
+        out: str | Path,
+        figures: bool = True,
+        formats: tuple[str, ...] = ("png",),
+        dpi: int = 120,
+    ) -> dict[str, Path]:
+        """Write ``summary.json``, ``log.npz`` and (optionally) the figures to ``out``.
+
+        ``formats`` are the figures' file types (``"png"``, ``"pdf"``, ``"svg"``) and
+        ``dpi`` their resolution. Figures of an earlier run in ``out`` are removed
+        first, so the folder holds one run. (The CLI refuses a folder that holds
+        another run unless ``--overwrite``; see :mod:`flypar.output`.)
+        """
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
+        for old in out.glob("fig[0-9]_*.*"):
+            if old.suffix.lstrip(".") in FIGURE_FORMATS:
+                old.unlink()
         paths = {"summary": out / "summary.json", "log": out / "log.npz"}
         paths["summary"].write_text(json.dumps(self.summary, indent=2) + "\n")
         columns = json.dumps({k: {"unit": u, "meaning": m} for k, (_, u, m) in LOG_COLUMNS.items()})
@@ -148,7 +171,7 @@ class Result:
         if figures:
             from .plots import result_figures
 
-            paths.update(result_figures(self, out))
+            paths.update(result_figures(self, out, formats=formats, dpi=dpi))
         return paths
 
 
@@ -175,55 +198,35 @@ def _check_options(o: SimulationOptions) -> None:
         raise InputError(
             f"divergence_bound must be a positive length (m), got {o.divergence_bound!r}"
         )
-    if not (np.isfinite(o.noise) and o.noise >= 0):
-        raise InputError(f"noise must be a non-negative number (m or rad), got {o.noise!r}")
+    check_noise(o.noise)
     if isinstance(o.seed, bool) or not isinstance(o.seed, (int, np.integer)):
         raise InputError(f"seed must be an integer, got {o.seed!r}")
 
 
-def check_trajectory(
-    robot: Robot,
-    trajectory: Trajectory,
-    duration: float,
-    threshold: float = SINGULARITY_THRESHOLD,
-) -> None:
-    """Refuse a desired trajectory that is unsafe anywhere in [0, duration].
+def check_noise(noise: float) -> float:
+    """``noise`` if it is a measurement noise half-width in [0, :data:`NOISE_MAX`] (m or rad)."""
+    if not (isinstance(noise, (int, float)) and np.isfinite(noise) and noise >= 0):
+        raise InputError(f"noise must be a non-negative number (m or rad), got {noise!r}")
+    if noise > NOISE_MAX:
+        raise InputError(
+            f"noise = {noise:g} (m or rad) is not a measurement noise: the half-width must be "
+            f"at most {NOISE_MAX:g} (the paper studies up to 1e-2)"
+        )
+    return float(noise)
 
-    Sampled every :data:`CHECK_PERIOD` s (and at every waypoint): ``|sin q21|``
-    must stay above ``threshold`` (the Type-2 singularity, links aligned), and
-    the drones' rotor discs (radius ``arm_length`` around each CoM, drones level)
-    must not overlap: ``|G1 − G2| ≥ 2 L``.
 
-    Raises
-    ------
-    TrajectoryError
-        Naming the first time and the offending value.
-    """
-    times = np.arange(0.0, duration + 0.5 * CHECK_PERIOD, CHECK_PERIOD)
-    if len(trajectory.durations):
-        corners = trajectory.start + np.concatenate([[0.0], np.cumsum(trajectory.durations)])
-        times = np.union1d(times, corners[corners <= duration])
-    clearance = 2.0 * robot.params.arm_length
-    q9 = np.zeros(9)
-    for t in times:
-        q9[list(Q_P)] = trajectory(float(t))[0]
-        margin = abs(np.sin(q9[6]))
-        if margin < threshold:
-            raise TrajectoryError(
-                f"desired q21 = {q9[6]:.4f} rad is within the singular band "
-                f"(|sin q21| = {margin:.4f} < {threshold:g}: the links are nearly aligned)",
-                float(t),
-                margin,
-            )
-        positions = robot.joint_positions(q9)
-        distance = float(np.linalg.norm(positions["G1"] - positions["G2"]))
-        if distance < clearance:
-            raise TrajectoryError(
-                f"the drones would be {distance:.3f} m apart, closer than their rotor discs "
-                f"allow ({clearance:.3f} m = 2 × arm_length)",
-                float(t),
-                distance,
-            )
+def _resolve_run(
+    options: SimulationOptions, trajectory: Trajectory, window: tuple[float, float] | None
+) -> SimulationOptions:
+    """``options`` with the run's duration and summary window fixed (refused if empty)."""
+    duration = options.duration
+    if duration is None:
+        moving = len(trajectory.durations) > 0
+        duration = trajectory.end + SQUARE_TAIL if moving else STABILISE_DURATION
+    (start, end), reason = summary_window(trajectory, duration, window)
+    return replace(
+        options, duration=float(duration), summary_window=(start, end), window_reason=reason
+    )
 
 
 def make_trajectory(options: SimulationOptions, start_q9: np.ndarray) -> Trajectory:
@@ -251,6 +254,7 @@ def simulate(
     robot: Robot | None = None,
     trajectory: Trajectory | None = None,
     divergence_bound: float = DIVERGENCE_BOUND,
+    window: tuple[float, float] | None = None,
     progress: bool = False,
 ) -> Result:
     """Run one of the paper's closed-loop experiments.
@@ -259,7 +263,7 @@ def simulate(
     ----------
     scenario : {"square", "stabilise"} (alias "stabilize")
     params : RobotParams, TOML path or None
-        The robot (robot.md's defaults when ``None``).
+        The robot (the project's defaults, docs/model.md, when ``None``).
     t_e : float
         Time per edge of the square (s).
     noise : float
@@ -268,7 +272,8 @@ def simulate(
     seed : int
         Seed of the measurement noise.
     duration : float, optional
-        Length of the run (s); default 6 s (stabilise) or 3 + 4 t_e + 1 s (square).
+        Length of the run (s); default: the trajectory's end + 1 s (the square:
+        3 + 4 t_e + 1 s), or 6 s for a hold (the stabilisation).
     perturbation_compensation : bool
         Eq. (29) on or off.
     encoder_counts : int or None
@@ -280,9 +285,13 @@ def simulate(
     robot : Robot, optional
         An already loaded robot (its parameters win over ``params``).
     trajectory : Trajectory, optional
-        A desired q_p of your own instead of the scenario's.
+        A desired q_p of your own instead of the scenario's (m, rad); its first
+        waypoint must be the start pose (:func:`flypar.default_configuration`).
     divergence_bound : float
         Effector tracking error (m) beyond which the run is stopped as diverged.
+    window : (float, float), optional
+        The interval (s) of the summary's errors; default: the trajectory's
+        motion, or the last second of a hold (:func:`flypar.checks.summary_window`).
     progress : bool
         Show a progress bar.
 
@@ -292,8 +301,14 @@ def simulate(
 
     Raises
     ------
+    InputError
+        Before the run: a bad option, or a duration that leaves the summary window empty.
+    ParameterError
+        Before the run: rotors that cannot hold the robot up
+        (:func:`flypar.checks.check_flyable`).
     TrajectoryError
-        Before the run, if the desired trajectory is unsafe (:func:`check_trajectory`).
+        Before the run: a desired trajectory that is unsafe or mistaken
+        (:func:`flypar.checks.check_trajectory`).
     DivergenceError
         If the run diverges (NaN, loop opened, tracking error above ``divergence_bound``,
         chain in the singular band); its ``result`` holds the log up to then.
@@ -325,14 +340,18 @@ def simulate(
     start_q9 = default_configuration()
     if trajectory is None:
         trajectory = make_trajectory(options, start_q9)
-    check_trajectory(robot, trajectory, options.resolved_duration())
+    elif not isinstance(trajectory, Trajectory):
+        raise InputError(f"trajectory must be a flypar.Trajectory, got {type(trajectory).__name__}")
+    options = _resolve_run(options, trajectory, window)
+    check_trajectory(robot, trajectory, options.duration, start_q9[list(Q_P)])
+    check_flyable(robot, np.vstack([start_q9[list(Q_P)], trajectory.waypoints]))
     plant = Plant(robot, dt=options.dt)
     plant.reset(start_q9)
     sensor = Sensors(sensor_settings)
     observer = StateEstimator(sensor_settings, options.dt, estimator)
     cascade = CascadeController(robot, settings)
 
-    n = int(round(options.resolved_duration() / options.dt))
+    n = int(round(options.duration / options.dt))
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
     log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
     bar = _progress(n, options, progress)
@@ -468,10 +487,18 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
     """The run's summary: errors over the scenario's window, forces, rates, saturation."""
     o = result.options
     start, end = o.window()
+    reason = o.window_reason
     window = (result.t >= start - 1e-9) & (result.t <= end + 1e-9)
-    if not window.any():  # a run shorter than the scenario's window: use all of it
+    if np.count_nonzero(window) < 2:  # a run stopped before its window: use all of it
+        reason = (
+            f"the whole run: it stopped at {result.t[-1]:g} s, "
+            f"before the window {start:g}–{end:g} s"
+        )
         start, end = 0.0, float(result.t[-1])
         window = np.ones(len(result.t), dtype=bool)
+    elif result.t[-1] < end - 1e-9:
+        reason += f"; the run stopped at {result.t[-1]:g} s"
+        end = float(result.t[-1])
     sat_rows = np.flatnonzero(result.saturated.any(axis=1))
     excess = result.rotor_forces_commanded - result.rotor_forces
     forces = result.rotor_forces_commanded
@@ -484,6 +511,7 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
         "encoder_counts": o.encoder_counts,
         "perturbation_compensation": o.perturbation_compensation,
         "window_s": [start, end],
+        "window_reason": reason,
         "effector_error_mm": _stats(result.effector_error[window], 1e3),
         "phi_error_mrad": _stats(result.q_p_error[window, 2], 1e3),
         "q21_error_mrad": _stats(result.q_p_error[window, 3], 1e3),
@@ -511,7 +539,8 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
 def summary_table(summary: dict) -> str:
     """The summary as a plain-text table for the terminal."""
     lines = [
-        f"{summary['scenario']} (window {summary['window_s'][0]:g}–{summary['window_s'][1]:g} s)"
+        f"{summary['scenario']} (window {summary['window_s'][0]:g}–{summary['window_s'][1]:g} s: "
+        f"{summary.get('window_reason') or 'the scenario window'})"
     ]
     lines.append(f"{'':24s}{'final':>10s}{'RMS':>10s}{'max':>10s}")
     for key, label in (
@@ -523,7 +552,7 @@ def summary_table(summary: dict) -> str:
         s = summary[key]
         lines.append(f"{label:24s}{s['final']:10.4g}{s['rms']:10.4g}{s['max']:10.4g}")
     lo, hi = summary["rotor_force_range_N"]
-    lines.append(f"{'rotor forces (N)':24s}{lo:10.3f} to {hi:.3f}")
+    lines.append(f"{'commanded rotor forces':24s}{lo:10.3f} to {hi:.3f} N")
     lines.append(f"{'max drone roll rate':24s}{summary['max_roll_rate_rad_s']:10.3f} rad/s")
     sat = summary["saturation"]
     if sat["ticks"]:

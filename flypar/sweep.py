@@ -10,24 +10,33 @@ sweep (Ctrl-C) keeps what it finished; the per-noise table is written as
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
+import re
+import socket
 import time
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import DivergenceError, FlyparError, InputError
+from .errors import DivergenceError, FlyparError, InputError, OutputError, SchedulerError
+from .output import SWEEP_FILES, prepare_folder
 from .params import RobotParams
+
+if TYPE_CHECKING:
+    from .control import Gains
 
 #: Columns of ``runs.csv``, one row per run.
 RUN_FIELDS = (
     "noise",
     "seed",
     "t_e",
+    "duration_s",
     "status",
     "effector_rms_mm",
     "effector_max_mm",
@@ -35,6 +44,7 @@ RUN_FIELDS = (
     "rotor_force_max_N",
     "saturation_ticks",
     "wall_s",
+    "window",
     "message",
 )
 
@@ -47,6 +57,8 @@ class SweepResult:
     table: list[dict]
     interrupted: bool = False
     paths: dict[str, Path] = field(default_factory=dict)
+    skipped: int = 0
+    """Runs found in ``runs.csv`` and not run again (``resume``)."""
 
 
 def run_one(
@@ -55,17 +67,26 @@ def run_one(
     t_e: float = 3.0,
     duration: float | None = None,
     params: dict | None = None,
+    gains: dict | None = None,
 ) -> dict:
     """One square run; returns its row of ``runs.csv`` (never raises for a diverged run)."""
+    from .control import Gains
     from .sim import simulate
 
     started = time.perf_counter()
     row = {"noise": noise, "seed": seed, "t_e": t_e}
     robot_params = RobotParams.from_dict(params) if params else None
     try:
-        summary = simulate(
-            "square", params=robot_params, t_e=t_e, noise=noise, seed=seed, duration=duration
-        ).summary
+        result = simulate(
+            "square",
+            params=robot_params,
+            gains=Gains.from_dict(gains) if gains else None,
+            t_e=t_e,
+            noise=noise,
+            seed=seed,
+            duration=duration,
+        )
+        summary = result.summary
         row["status"] = "ok"
         row["message"] = ""
     except DivergenceError as exc:
@@ -76,6 +97,8 @@ def run_one(
         summary = None
         row["status"] = "error"
         row["message"] = str(exc)
+    row["duration_s"] = summary["duration_s"] if summary is not None else math.nan
+    row["window"] = _window_text(summary) if summary is not None else ""
     if summary is not None:
         row |= {
             "effector_rms_mm": summary["effector_error_mm"]["rms"],
@@ -91,6 +114,56 @@ def run_one(
         ) | {"saturation_ticks": 0}
     row["wall_s"] = time.perf_counter() - started
     return row
+
+
+def _window_text(summary: dict) -> str:
+    start, end = summary["window_s"]
+    return f"{start:g}–{end:g} s: {summary['window_reason']}"
+
+
+def read_runs(path: str | Path) -> list[dict]:
+    """The rows of a ``runs.csv``, with numbers as numbers.
+
+    Raises
+    ------
+    OutputError
+        If the file lacks the columns of :data:`RUN_FIELDS`.
+    """
+    with Path(path).open(newline="") as handle:
+        reader = csv.DictReader(handle)
+        missing = set(RUN_FIELDS) - set(reader.fieldnames or ())
+        if missing:
+            raise OutputError(path, f"is not a flypar runs.csv: no column {sorted(missing)}")
+        rows = []
+        for raw in reader:
+            row = dict(raw)
+            for key in RUN_FIELDS:
+                if key in ("status", "message", "window"):
+                    continue
+                row[key] = int(row[key]) if key in ("seed", "saturation_ticks") else float(row[key])
+            rows.append(row)
+    return rows
+
+
+def check_scheduler(address: str, timeout: float = 2.0) -> None:
+    """Refuse a Dask scheduler address that does not answer, before any run starts.
+
+    Raises
+    ------
+    SchedulerError
+        If ``address`` is not ``tcp://HOST:PORT`` or nothing listens there.
+    """
+    match = re.fullmatch(r"(?:tcp://)?\[?([^\]]+?)\]?:(\d+)", address.strip())
+    if match is None:
+        raise SchedulerError(f"scheduler address {address!r} is not tcp://HOST:PORT")
+    host, port = match.group(1), int(match.group(2))
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise SchedulerError(
+            f"no Dask scheduler answers at {address} ({exc.strerror or exc}); start one "
+            "(`dask scheduler`) or drop --scheduler to run on local processes"
+        ) from None
 
 
 def aggregate(runs: Iterable[dict]) -> list[dict]:
@@ -129,14 +202,20 @@ def aggregate(runs: Iterable[dict]) -> list[dict]:
     return table
 
 
-def markdown(table: Sequence[dict]) -> str:
-    """The sweep's table in Markdown."""
+def markdown(table: Sequence[dict], runs: Sequence[dict] = ()) -> str:
+    """The sweep's table in Markdown; with ``runs``, a line saying the errors' window."""
     lines = [
         "| noise | success | effector RMS (mm) | effector max (mm) | rotor forces (N) "
         "| clipped ticks |",
         "| ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for row in table:
+        if row["succeeded"] == 0:
+            lines.append(
+                f"| {row['noise']:g} | 0/{row['runs']} | no successful run | — | — "
+                f"| {row['saturation_ticks']} |"
+            )
+            continue
         lines.append(
             f"| {row['noise']:g} | {row['succeeded']}/{row['runs']} "
             f"| {row['effector_rms_mm_mean']:.3f} ± {row['effector_rms_mm_std']:.3f} "
@@ -144,26 +223,54 @@ def markdown(table: Sequence[dict]) -> str:
             f"| {row['rotor_force_min_N']:.2f} – {row['rotor_force_max_N']:.2f} "
             f"| {row['saturation_ticks']} |"
         )
+    windows = sorted({r["window"] for r in runs if r.get("window")})
+    if windows:
+        lines.append("")
+        lines.append("Errors over the window " + "; ".join(windows) + ".")
     return "\n".join(lines) + "\n"
 
 
 def _plot(table: Sequence[dict], path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = sweep_figure(table)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def sweep_figure(table: Sequence[dict]):
+    """The effector error against the noise; a level with no successful run is marked."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    noise = [r["noise"] for r in table]
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
+    ok = [r for r in table if r["succeeded"] > 0]
+    failed = [r for r in table if r["succeeded"] == 0]
     for key, label, style in (("rms", "RMS", "o-"), ("max", "max", "s--")):
         ax.errorbar(
-            noise,
-            [r[f"effector_{key}_mm_mean"] for r in table],
-            yerr=[r[f"effector_{key}_mm_std"] for r in table],
+            [r["noise"] for r in ok],
+            [r[f"effector_{key}_mm_mean"] for r in ok],
+            yerr=[r[f"effector_{key}_mm_std"] for r in ok],
             fmt=style,
             capsize=3,
             label=f"effector error, {label} (mean ± std)",
         )
+    for k, r in enumerate(failed):
+        ax.axvline(r["noise"], color="tab:red", lw=1.0, ls=":")
+        ax.annotate(
+            f"noise {r['noise']:g}: no successful run (0/{r['runs']})",
+            (r["noise"], 0.95 - 0.07 * k),
+            xycoords=("data", "axes fraction"),
+            xytext=(-4, 0),
+            textcoords="offset points",
+            ha="right",
+            fontsize=8,
+            color="tab:red",
+        )
+    if failed:
+        ax.plot([], [], ":", color="tab:red", label="noise level with no successful run")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("measurement noise half-width (m or rad)")
@@ -171,17 +278,16 @@ def _plot(table: Sequence[dict], path: Path) -> None:
     ax.set_title("square tracking against measurement noise")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def _write_table(table: Sequence[dict], out: Path) -> dict[str, Path]:
+def _write_table(table: Sequence[dict], runs: Sequence[dict], out: Path) -> dict[str, Path]:
     paths = {"table_csv": out / "sweep.csv", "table_md": out / "sweep.md"}
     with paths["table_csv"].open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(table[0]) if table else ["noise"])
         writer.writeheader()
         writer.writerows(table)
-    paths["table_md"].write_text(markdown(table))
+    paths["table_md"].write_text(markdown(table, runs))
     if table:
         paths["plot"] = out / "sweep.png"
         _plot(table, paths["plot"])
@@ -195,9 +301,12 @@ def sweep(
     t_e: float = 3.0,
     duration: float | None = None,
     params: RobotParams | None = None,
+    gains: Gains | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     out: str | Path | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
     progress: bool = True,
 ) -> SweepResult:
     """Run the square for every noise level × seed, in parallel, and tabulate it.
@@ -205,17 +314,25 @@ def sweep(
     Parameters
     ----------
     noises : sequence of float
-        Noise half-widths (m or rad).
+        Noise half-widths (m or rad), each in [0, :data:`flypar.sim.NOISE_MAX`].
     seeds : int or sequence of int
         A count N (seeds 0 … N − 1) or the seeds themselves.
-    t_e, duration, params :
+    t_e, duration, params, gains :
         As for :func:`flypar.simulate` (``duration`` shortens every run).
     workers : int, optional
         Local processes (default: the machine's cores). Ignored with ``scheduler``.
     scheduler : str, optional
         Address of a Dask scheduler (``tcp://HOST:PORT``): the runs go to its cluster.
+        It is checked before any run starts (:func:`check_scheduler`).
     out : path, optional
-        Folder for ``runs.csv``, ``sweep.csv``, ``sweep.md`` and ``sweep.png``.
+        Folder for ``runs.csv``, ``sweep.json`` (the sweep's options), ``sweep.csv``,
+        ``sweep.md`` and ``sweep.png``. A folder that holds a sweep is refused
+        unless ``resume`` or ``overwrite``.
+    resume : bool
+        Keep the runs already in ``out/runs.csv`` and run only the missing ones;
+        the sweep's options must be those of the runs kept.
+    overwrite : bool
+        Replace the sweep in ``out``.
     progress : bool
         Show a progress bar.
 
@@ -224,23 +341,43 @@ def sweep(
     SweepResult
         ``interrupted`` is True when Ctrl-C stopped it; the finished runs are kept.
     """
+    from .sim import check_noise
+
     noises = [float(n) for n in noises]
-    if not noises or any(not (math.isfinite(n) and n >= 0) for n in noises):
-        raise InputError(f"noise levels must be non-negative numbers, got {noises!r}")
+    if not noises:
+        raise InputError("a sweep needs at least one noise level")
+    for n in noises:
+        check_noise(n)
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
     if not seed_list:
         raise InputError("a sweep needs at least one seed")
     if workers is not None and workers < 1:
         raise InputError(f"workers must be a positive integer, got {workers!r}")
+    if resume and (overwrite or out is None):
+        raise InputError("resume needs an output folder, and excludes overwrite")
+    if scheduler is not None:
+        check_scheduler(scheduler)
     param_dict = asdict(params) if params is not None else None
-    tasks = [(n, s) for n in noises for s in seed_list]
-    folder = Path(out) if out is not None else None
+    gain_dict = asdict(gains) if gains is not None else None
+    config = {"t_e": t_e, "duration": duration, "params": param_dict, "gains": gain_dict}
+    folder = None
+    done: list[dict] = []
+    if out is not None:
+        folder = prepare_folder(
+            out, overwrite=overwrite, markers=SWEEP_FILES, allow_existing=resume
+        )
+        done = _resumed_runs(folder, config) if resume else []
+    finished = {(r["noise"], r["seed"]) for r in done}
+    tasks = [(n, s) for n in noises for s in seed_list if (n, s) not in finished]
     runs_file = None
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
-        runs_file = (folder / "runs.csv").open("w", newline="")
+        (folder / "sweep.json").write_text(json.dumps(config, indent=2) + "\n")
+        appending = resume and (folder / "runs.csv").exists()
+        runs_file = (folder / "runs.csv").open("a" if appending else "w", newline="")
         writer = csv.DictWriter(runs_file, fieldnames=RUN_FIELDS)
-        writer.writeheader()
+        if not appending:
+            writer.writeheader()
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -249,20 +386,20 @@ def sweep(
     runs: list[dict] = []
     interrupted = False
     client = pool = None
+    arguments = (t_e, duration, param_dict, gain_dict)
     try:
-        if scheduler is not None:
+        if not tasks:
+            completed = []
+        elif scheduler is not None:
             from dask.distributed import Client
             from dask.distributed import as_completed as dask_completed
 
             client = Client(scheduler, timeout="10s")
-            futures = [
-                client.submit(run_one, n, s, t_e, duration, param_dict, pure=False)
-                for n, s in tasks
-            ]
+            futures = [client.submit(run_one, n, s, *arguments, pure=False) for n, s in tasks]
             completed = dask_completed(futures)
         else:
             pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
-            futures = [pool.submit(run_one, n, s, t_e, duration, param_dict) for n, s in tasks]
+            futures = [pool.submit(run_one, n, s, *arguments) for n, s in tasks]
             completed = as_completed(futures)
         for future in completed:
             row = future.result()
@@ -283,8 +420,26 @@ def sweep(
             client.close()
         if runs_file is not None:
             runs_file.close()
-    runs.sort(key=lambda r: (r["noise"], r["seed"]))
-    result = SweepResult(runs, aggregate(runs), interrupted)
+    runs = sorted(done + runs, key=lambda r: (r["noise"], r["seed"]))
+    result = SweepResult(runs, aggregate(runs), interrupted, skipped=len(done))
     if folder is not None:
-        result.paths = {"runs": folder / "runs.csv", **_write_table(result.table, folder)}
+        result.paths = {"runs": folder / "runs.csv", **_write_table(result.table, runs, folder)}
     return result
+
+
+def _resumed_runs(folder: Path, config: dict) -> list[dict]:
+    """The runs of ``folder/runs.csv``, if the sweep there had the options ``config``."""
+    runs_path = folder / "runs.csv"
+    if not runs_path.exists():
+        return []
+    saved_path = folder / "sweep.json"
+    if saved_path.exists():
+        saved = json.loads(saved_path.read_text())
+        if saved != json.loads(json.dumps(config)):
+            changed = sorted(k for k in config if saved.get(k) != json.loads(json.dumps(config[k])))
+            raise OutputError(
+                folder,
+                f"holds a sweep with other options ({', '.join(changed)}); resume it with "
+                "the same options, or choose another --out",
+            )
+    return read_runs(runs_path)

@@ -14,7 +14,8 @@ from numpy.typing import ArrayLike
 from .errors import InputError
 from .validation import as_vector
 
-#: robot.md's square: corners (Δy, Δz, φ, q21) relative to the start position, angles in deg.
+#: The default square (docs/model.md): corners (Δy, Δz, φ, q21) relative to the start
+#: position, angles in deg.
 SQUARE_CORNERS_DEG = (
     (0.0, 0.0, 60.0, 60.0),
     (0.4, 0.0, 50.0, 70.0),
@@ -91,7 +92,7 @@ def hold(q_p: ArrayLike) -> Trajectory:
 
 
 def square(start_q_p: ArrayLike, edge_time: float = 3.0, start: float = SQUARE_START) -> Trajectory:
-    """robot.md's square from ``start_q_p`` (the first corner), ``edge_time`` (s) per edge."""
+    """The default square from ``start_q_p`` (the first corner), ``edge_time`` (s) per edge."""
     q_p = as_vector(start_q_p, 4, "start_q_p")
     if not (np.isfinite(edge_time) and edge_time > 0):
         raise InputError(f"edge time t_e must be a positive number of seconds, got {edge_time!r}")

@@ -97,7 +97,7 @@ def _floating(name: str, child: str) -> yourdfpy.Joint:
 
 
 def build_urdf(params: RobotParams | None = None) -> yourdfpy.URDF:
-    """Build the robot's URDF from ``params`` (robot.md's defaults when ``None``).
+    """Build the robot's URDF from ``params`` (the defaults of docs/model.md when ``None``).
 
     Returns a :class:`yourdfpy.URDF` with no scene graph (no meshes are loaded).
     """
@@ -163,7 +163,7 @@ def build_urdf(params: RobotParams | None = None) -> yourdfpy.URDF:
         _fixed("link2_cut_fixed", "link2", "link2_cut", (0.0, l, 0.0)),
         _floating("drone2_floating", "drone2"),
         _fixed("drone2_com_fixed", "drone2", "drone2_com"),
-        # Axis −x: the joint angle is φ2 − φ − q21, drone 2's roll relative to B2 (robot.md).
+        # Axis −x: the joint angle is φ2 − φ − q21, drone 2's roll relative to B2 (docs/model.md).
         _revolute("joint2", "drone2", "link2_tip", (0.0, -d2, 0.0), (-1.0, 0.0, 0.0)),
     ]
     assert d == abs(d2)

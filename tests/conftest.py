@@ -50,7 +50,7 @@ def Rz(a: float) -> np.ndarray:
 
 
 def hand_poses(q9: np.ndarray, l: float, d: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """robot.md's closed forms: (rotation, position) of F', the joints and the drones' CoMs."""
+    """The closed forms of docs/model.md: rotation and position of F', joints and CoMs."""
     x, y, z, psi, theta, phi, q21, phi1, phi2 = q9
     R = Rz(psi) @ Ry(theta) @ Rx(phi)
     p3 = np.array([x, y, z])

@@ -1,7 +1,7 @@
 """Planar Euler-Lagrange models derived with sympy: the hand derivations the tests compare to.
 
 Coordinates: the chain's q_p = [y, z, φ, q21], and with the drones also φ1, φ2
-(robot.md's planar closed forms). Returns numeric functions M(q) and c(q, q̇).
+(the planar closed forms of docs/model.md). Returns numeric functions M(q) and c(q, q̇).
 """
 
 from __future__ import annotations

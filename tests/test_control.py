@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import flypar
-from flypar import InputError, hover_equilibrium
+from flypar import InputError, ParameterError, hover_equilibrium
 from flypar.control import CascadeController, ControllerSettings, Gains, pd_gains
 from flypar.estimator import StateEstimator, steady_state_gain
 from flypar.filters import FilteredDerivative, LowPass, butterworth_sections
@@ -54,7 +54,7 @@ def test_gains_from_natural_pulsations():
     kp, kd = Gains().attitude()
     np.testing.assert_array_equal(kp, [49.0, 49.0, 400.0, 400.0])
     np.testing.assert_array_equal(kd, [14.0, 14.0, 40.0, 40.0])
-    with pytest.raises(InputError, match="roll"):
+    with pytest.raises(ParameterError, match="roll"):
         Gains(roll=-1.0)
 
 
@@ -232,7 +232,7 @@ def test_cli_writes_every_file(tmp_path, capsys):
         "fig8_error_vs_rate.png",
     }
     printed = capsys.readouterr().out
-    assert "effector position (mm)" in printed and "rotor forces (N)" in printed
+    assert "effector position (mm)" in printed and "commanded rotor forces" in printed
     log = np.load(out / "log.npz")
     assert log["q"].shape == (201, 9) and log["rotor_forces"].shape == (201, 8)
     assert main(["stabilize", "--duration", "0.1", "--out", str(tmp_path / "s"), "--quiet"]) == 0

@@ -1,4 +1,4 @@
-"""Kinematics of paper §2 against robot.md's closed forms and finite differences."""
+"""Kinematics of paper §2 against the closed forms of docs/model.md and finite differences."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ def test_joint_positions_closed_form(robot, rng, planar):
             np.testing.assert_allclose(positions[key], expected[key][1], atol=1e-13, err_msg=key)
 
 
-def test_planar_closed_form_of_robot_md(robot, rng):
+def test_planar_closed_form_of_the_conventions(robot, rng):
     for _ in range(10):
         q9 = random_q9(rng, planar=True)
         y, z, phi, q21 = q9[[1, 2, 5, 6]]

@@ -1,4 +1,4 @@
-"""RobotParams: robot.md's defaults, the hector quadrotor's inertia, TOML, validation."""
+"""RobotParams: the default parameters, the hector quadrotor's inertia, TOML, validation."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from flypar import ParameterError, ResourceError, RobotParams
 from flypar import params as params_module
 
 
-def test_defaults_are_robot_md():
+def test_defaults_are_the_documented_ones():
     p = RobotParams()
     assert p.drone_mass == 1.477
     np.testing.assert_array_equal(p.drone_inertia_matrix, np.diag([0.01152, 0.01152, 0.0218]))

@@ -143,7 +143,7 @@ def test_munthe_kaas_rk4_is_fourth_order_and_naive_rk4_second(plant_robot):
 
 
 # -- allocation -------------------------------------------------------------
-def test_mixer_is_robot_md_and_invertible(plant_robot, rng):
+def test_mixer_is_the_documented_one_and_invertible(plant_robot, rng):
     p = plant_robot.params
     f = np.array([1.0, 2.0, 3.0, 4.0])
     fz, tx, ty, tz = mixer_matrix(p) @ f

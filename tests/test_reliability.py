@@ -186,14 +186,13 @@ def test_divergence_stops_the_run_and_keeps_the_log(robot_r, tmp_path):
 
 
 def test_divergence_through_the_cli_writes_the_partial_log(tmp_path, capsys):
-    params = tmp_path / "heavy.toml"
-    params.write_text("effector_mass = 6.0\n")  # more than the rotors can lift
     out = tmp_path / "run"
-    assert main(["square", "--params", str(params), "--out", str(out), "--quiet"]) == 1
+    unstable = ["--gain", "chain=30", "--gain", "roll=2"]  # an attitude loop too slow
+    assert main(["stabilise", *unstable, "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert "diverged" in err and "Traceback" not in err
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["diverged"]["time_s"] > 0 and summary["saturation"]["ticks"] > 0
+    assert summary["diverged"]["time_s"] > 0
     assert np.load(out / "log.npz")["q"].shape[0] == int(round(summary["diverged"]["time_s"] * 1e3))
 
 
