@@ -16,6 +16,7 @@ import inspect
 import sys
 import textwrap
 from pathlib import Path
+from typing import TypeVar
 
 from .errors import ParameterError
 
@@ -98,3 +99,51 @@ def to_toml(obj: object, title: str, comments: bool = True) -> str:
             lines.append(f"# {docs[f.name]}")
         lines.append(f"{f.name} = {_toml_value(getattr(obj, f.name))}")
     return "\n".join(lines) + "\n"
+
+
+_Settings = TypeVar("_Settings", bound="TomlSettings")
+
+
+class TomlSettings:
+    """TOML in and out for a frozen dataclass of settings (a mixin).
+
+    A subclass sets ``toml_title``, the comment line that heads its files.
+    """
+
+    toml_title = "flypar settings"
+
+    def to_toml(self, comments: bool = False) -> str:
+        """The settings as a TOML document, one key per field.
+
+        With ``comments`` every key is preceded by its meaning and unit: a complete
+        template to edit (``flypar params --template``, ``flypar gains --template``).
+        """
+        return to_toml(self, self.toml_title, comments)
+
+    def save(self, path: str | Path) -> None:
+        """Write the settings to ``path`` as TOML."""
+        Path(path).write_text(self.to_toml())
+
+    @classmethod
+    def from_dict(cls: type[_Settings], values: dict) -> _Settings:
+        """Build from a mapping of field names; unspecified fields keep their defaults.
+
+        Raises
+        ------
+        ParameterError
+            On an unknown key (with the nearest known one) or a bad value.
+        """
+        check_keys(cls, values)
+        return cls(**values)
+
+    @classmethod
+    def load(cls: type[_Settings], path: str | Path) -> _Settings:
+        """Read the settings from a TOML file (fields not in it keep their defaults).
+
+        Raises
+        ------
+        ParameterError
+            If the file is missing or not valid TOML (``field == "file"``), or on
+            an unknown key or a bad value.
+        """
+        return cls.from_dict(read_toml(path))

@@ -27,13 +27,12 @@ Every matrix comes from Pinocchio at the measured state, each tick, through
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .allocation import Mixer
-from .config import check_keys, read_toml, to_toml
+from .config import TomlSettings
 from .dynamics import total_mass
 from .errors import ParameterError
 from .evaluator import ModelEvaluator
@@ -48,12 +47,14 @@ def pd_gains(natural_pulsation: float, damping: float = 1.0) -> tuple[float, flo
 
 
 @dataclass(frozen=True)
-class Gains:
+class Gains(TomlSettings):
     """Natural pulsations (rad/s) of the loops; each loop has damping ``damping``.
 
     Each loop's PD gains are ``K_p = ωn²``, ``K_d = 2 ζ ωn`` (paper §5.1). Read
     them from TOML with :meth:`load` (``flypar gains --template`` prints one).
     """
+
+    toml_title = "flypar controller gains: natural pulsations (rad/s)"
 
     roll: float = 20.0
     """ωn of the drone rolls φ1, φ2, attitude loop (rad/s)."""
@@ -74,27 +75,6 @@ class Gains:
             if not (np.isfinite(value) and value > 0.0):
                 raise ParameterError(name, value, "gain must be a positive number")
             object.__setattr__(self, name, float(value))
-
-    def to_toml(self, comments: bool = True) -> str:
-        """The gains as a TOML document (with each field's meaning and unit)."""
-        return to_toml(self, "flypar controller gains: natural pulsations (rad/s)", comments)
-
-    @classmethod
-    def from_dict(cls, values: dict) -> Gains:
-        """Build from a mapping of field names; the others keep their defaults."""
-        check_keys(cls, values)
-        return cls(**values)
-
-    @classmethod
-    def load(cls, path: str | Path) -> Gains:
-        """Read gains from a TOML file (fields not in the file keep their defaults).
-
-        Raises
-        ------
-        ParameterError
-            A missing or malformed file, an unknown key, or a gain that is not positive.
-        """
-        return cls.from_dict(read_toml(path))
 
     def attitude(self) -> tuple[np.ndarray, np.ndarray]:
         """(K_pa, K_da) diagonals (4,) for q_a = [ψ, θ, φ1, φ2]."""

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import check_keys, read_toml, to_toml
+from .config import TomlSettings
 from .errors import ParameterError, ResourceError
 
 #: Path of the hector quadrotor inside example-robot-data's share folder.
@@ -84,14 +84,16 @@ def _hector_inertia() -> tuple[tuple[float, float, float], ...]:
 
 
 @dataclass(frozen=True)
-class RobotParams:
+class RobotParams(TomlSettings):
     """Physical parameters of the flying parallel robot (SI units).
 
     Defaults are the project's (docs/model.md); the drone's mass and inertia default to
     the hector quadrotor of example-robot-data. All fields are validated on
     construction and a :class:`~flypar.errors.ParameterError` names the first
-    bad one.
+    bad one. TOML in and out: :meth:`load`, :meth:`save`, :meth:`to_toml`.
     """
+
+    toml_title = "flypar robot parameters (SI units)"
 
     drone_mass: float = field(default_factory=_hector_mass)
     """m_d, mass of each drone (kg)."""
@@ -187,40 +189,3 @@ class RobotParams:
     def offsets(self) -> tuple[float, float]:
         """Signed joint-to-CoM offsets (d_1, d_2) = (+d, −d) of docs/model.md (m)."""
         return self.joint_offset, -self.joint_offset
-
-    # -- TOML ---------------------------------------------------------------
-    def to_toml(self, comments: bool = False) -> str:
-        """The parameters as a TOML document, one key per field.
-
-        With ``comments`` every key is preceded by its meaning and unit: a
-        complete template to edit (``flypar params --template``).
-        """
-        return to_toml(self, "flypar robot parameters (SI units)", comments)
-
-    def save(self, path: str | Path) -> None:
-        """Write the parameters to ``path`` as TOML."""
-        Path(path).write_text(self.to_toml())
-
-    @classmethod
-    def from_dict(cls, values: dict) -> RobotParams:
-        """Build from a mapping of field names; unspecified fields keep their defaults.
-
-        Raises
-        ------
-        ParameterError
-            On an unknown key (with the nearest known one) or a bad value.
-        """
-        check_keys(cls, values)
-        return cls(**values)
-
-    @classmethod
-    def load(cls, path: str | Path) -> RobotParams:
-        """Read parameters from a TOML file (fields not in the file keep their defaults).
-
-        Raises
-        ------
-        ParameterError
-            If the file is missing or not valid TOML (``field == "file"``), or on
-            an unknown key or bad value.
-        """
-        return cls.from_dict(read_toml(path))

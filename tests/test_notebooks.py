@@ -32,4 +32,13 @@ def test_notebook_runs(path, monkeypatch, tmp_path):
         if output.get("output_type") == "error"
     ]
     assert not errors
+    stray = [
+        "".join(output["data"].get("text/plain", ""))
+        for cell in notebook.cells
+        if cell.cell_type == "code"
+        for output in cell.get("outputs", [])
+        if output.get("output_type") == "execute_result"
+    ]
+    stray = [text for text in stray if text.startswith(("<matplotlib", "Text(", "[<matplotlib"))]
+    assert not stray, f"cells that print a matplotlib object instead of ending with ';': {stray}"
     assert os.environ["MPLBACKEND"] == "Agg"
