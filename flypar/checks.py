@@ -115,7 +115,7 @@ def check_trajectory(
                 raise TrajectoryError(
                     f"waypoint {k} has {_NAMES[index]} = {angle:g} rad, outside [−π, π]: angles "
                     f"are in radians (did you mean {math.radians(angle):.4g} rad = {angle:g}°?)",
-                    _waypoint_time(trajectory, k),
+                    float(trajectory.waypoint_times[k]),
                     angle,
                 )
     if start_q_p is not None:
@@ -133,8 +133,8 @@ def check_trajectory(
                 float(trajectory.waypoints[0, i]),
             )
     times = np.arange(0.0, duration + 0.5 * CHECK_PERIOD, CHECK_PERIOD)
-    if len(trajectory.durations):
-        corners = trajectory.start + np.concatenate([[0.0], np.cumsum(trajectory.durations)])
+    if trajectory.moves:
+        corners = trajectory.waypoint_times
         times = np.union1d(times, corners[corners <= duration])
     clearance = 2.0 * robot.params.arm_length
     q9 = np.zeros(9)
@@ -157,10 +157,6 @@ def check_trajectory(
                 float(t),
                 distance,
             )
-
-
-def _waypoint_time(trajectory: Trajectory, k: int) -> float:
-    return trajectory.start + float(trajectory.durations[:k].sum())
 
 
 def summary_window(
@@ -188,7 +184,7 @@ def summary_window(
             raise InputError(f"window must be two times 0 ≤ start < end (s), got {window!r}")
         reason = "set by the caller"
         full = (start, end)
-    elif len(trajectory.durations):
+    elif trajectory.moves:
         full = (trajectory.start, trajectory.end)
         reason = "the trajectory's motion"
     else:

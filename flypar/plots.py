@@ -130,11 +130,15 @@ def figure_rolls(result):
 
 def _corner_times(result) -> np.ndarray:
     """Times (s) of the trajectory's waypoints (the square's start and corners), in the run."""
-    trajectory = result.trajectory
-    if trajectory is None or not len(trajectory.durations):
+    if not _moves(result):
         return np.zeros(0)
-    times = trajectory.start + np.concatenate([[0.0], np.cumsum(trajectory.durations)])
+    times = result.trajectory.waypoint_times
     return times[times <= result.t[-1] + 1e-9]
+
+
+def _moves(result) -> bool:
+    """Whether the run followed a trajectory with edges (not a hold)."""
+    return result.trajectory is not None and result.trajectory.moves
 
 
 def _mark_corners(ax, result, labels: bool = False) -> None:
@@ -265,7 +269,7 @@ def result_figures(
 
     out = Path(out)
     makers = {"fig5_rolls": figure_rolls, "fig6_chain_errors": figure_chain_errors}
-    if len(result.trajectory.durations if result.trajectory is not None else ()):
+    if _moves(result):
         makers |= {"fig7_path": figure_path, "fig8_error_vs_rate": figure_error_vs_rate}
     paths = {}
     for name, make in makers.items():

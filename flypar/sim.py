@@ -221,8 +221,7 @@ def _resolve_run(
     """``options`` with the run's duration and summary window fixed (refused if empty)."""
     duration = options.duration
     if duration is None:
-        moving = len(trajectory.durations) > 0
-        duration = trajectory.end + SQUARE_TAIL if moving else STABILISE_DURATION
+        duration = trajectory.end + SQUARE_TAIL if trajectory.moves else STABILISE_DURATION
     (start, end), reason = summary_window(trajectory, duration, window)
     return replace(
         options, duration=float(duration), summary_window=(start, end), window_reason=reason

@@ -62,6 +62,18 @@ class Trajectory:
             raise InputError("edge durations must be positive and waypoints finite")
         object.__setattr__(self, "waypoints", w)
         object.__setattr__(self, "durations", d)
+        # when each waypoint is reached (s), computed once: __call__ runs every tick
+        object.__setattr__(self, "_times", self.start + np.concatenate([[0.0], np.cumsum(d)]))
+
+    @property
+    def moves(self) -> bool:
+        """Whether the trajectory has an edge (a hold has none)."""
+        return len(self.durations) > 0
+
+    @property
+    def waypoint_times(self) -> np.ndarray:
+        """(n,) time (s) at which each waypoint is reached: ``start``, then each edge's end."""
+        return self._times.copy()
 
     @property
     def end(self) -> float:
@@ -70,11 +82,11 @@ class Trajectory:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q_p^d, q̇_p^d, q̈_p^d at time ``t`` (s), each (4,)."""
-        if len(self.durations) == 0 or t <= self.start:
+        if not self.moves or t <= self.start:
             return self.waypoints[0].copy(), np.zeros(4), np.zeros(4)
         if t >= self.end:
             return self.waypoints[-1].copy(), np.zeros(4), np.zeros(4)
-        bounds = self.start + np.concatenate([[0.0], np.cumsum(self.durations)])
+        bounds = self._times
         k = int(np.searchsorted(bounds, t, side="right") - 1)
         T = self.durations[k]
         s, ds, dds = smooth_step((t - bounds[k]) / T)
