@@ -233,7 +233,7 @@ def figure_path(result, robot=None, magnification: float | None = None):
 
 
 def _window_mask(result) -> np.ndarray:
-    start, end = result.options.window()
+    (start, end), _ = result.window()
     return (result.t >= start - 1e-9) & (result.t <= end + 1e-9)
 
 

@@ -82,31 +82,9 @@ class SimulationOptions:
     encoder_counts: int | None = ENCODER_COUNTS
     dt: float = 1e-3
     divergence_bound: float = DIVERGENCE_BOUND
-    summary_window: tuple[float, float] | None = None
-    """The summary's window (s), resolved before the run (:func:`flypar.checks.summary_window`)."""
-    window_reason: str = ""
-    """Why the window is what it is (the trajectory's motion, a hold's last second, ...)."""
-
-    def resolved_duration(self) -> float:
-        """The run's length (s): ``duration``, or the scenario's default."""
-        if self.duration is not None:
-            return float(self.duration)
-        if self.scenario == "square":
-            return SQUARE_START + 4.0 * self.t_e + SQUARE_TAIL
-        return STABILISE_DURATION
-
-    def window(self) -> tuple[float, float]:
-        """The interval (s) over which the summary's errors are computed.
-
-        The window resolved before the run; by default the trajectory's motion
-        (the square: 3 s to 3 + 4 t_e s) or, for a hold, the run's last second.
-        """
-        if self.summary_window is not None:
-            return self.summary_window
-        end = self.resolved_duration()
-        if self.scenario == "square":
-            return SQUARE_START, min(SQUARE_START + 4.0 * self.t_e, end)
-        return max(0.0, end - 1.0), end
+    requested_window: tuple[float, float] | None = None
+    """The summary's window (s) asked for by the caller; ``None``: the trajectory's own
+    (see :meth:`Result.window`)."""
 
 
 @dataclass
@@ -140,6 +118,30 @@ class Result:
     loop_residual: np.ndarray
     summary: dict = field(default_factory=dict)
     trajectory: Trajectory | None = None
+
+    def window(self) -> tuple[tuple[float, float], str]:
+        """The interval (s) the summary's errors are computed over, and why.
+
+        That of :func:`flypar.checks.summary_window` for the planned run. A run
+        that stopped early (diverged) keeps the part of it that ran, or, with
+        fewer than two ticks in it, the whole run; the reason says so.
+        """
+        stopped = float(self.t[-1])
+        if self.trajectory is None:
+            return (0.0, stopped), "the whole run"
+        planned = self.options.duration if self.options.duration is not None else stopped
+        (start, end), reason = summary_window(
+            self.trajectory, planned, self.options.requested_window
+        )
+        inside = np.count_nonzero((self.t >= start - 1e-9) & (self.t <= end + 1e-9))
+        if inside < 2:
+            reason = (
+                f"the whole run: it stopped at {stopped:g} s, before the window {start:g}–{end:g} s"
+            )
+            return (0.0, stopped), reason
+        if stopped < end - 1e-9:
+            return (start, stopped), f"{reason}; the run stopped at {stopped:g} s"
+        return (start, end), reason
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The time series by name, as in :data:`LOG_COLUMNS`."""
@@ -218,14 +220,12 @@ def check_noise(noise: float) -> float:
 def _resolve_run(
     options: SimulationOptions, trajectory: Trajectory, window: tuple[float, float] | None
 ) -> SimulationOptions:
-    """``options`` with the run's duration and summary window fixed (refused if empty)."""
+    """``options`` with the run's duration fixed and the requested window checked."""
     duration = options.duration
     if duration is None:
         duration = trajectory.end + SQUARE_TAIL if trajectory.moves else STABILISE_DURATION
-    (start, end), reason = summary_window(trajectory, duration, window)
-    return replace(
-        options, duration=float(duration), summary_window=(start, end), window_reason=reason
-    )
+    summary_window(trajectory, duration, window)  # refuses a malformed window before the run
+    return replace(options, duration=float(duration), requested_window=window)
 
 
 def make_trajectory(options: SimulationOptions, start_q9: np.ndarray) -> Trajectory:
@@ -301,7 +301,7 @@ def simulate(
     Raises
     ------
     InputError
-        Before the run: a bad option, or a duration that leaves the summary window empty.
+        Before the run: a bad option (a noise above :data:`NOISE_MAX`, a malformed ``window``).
     ParameterError
         Before the run: rotors that cannot hold the robot up
         (:func:`flypar.checks.check_flyable`).
@@ -485,19 +485,8 @@ def _stats(values: np.ndarray, scale: float) -> dict[str, float]:
 def summarize(result: Result, wall_time: float | None = None) -> dict:
     """The run's summary: errors over the scenario's window, forces, rates, saturation."""
     o = result.options
-    start, end = o.window()
-    reason = o.window_reason
+    (start, end), reason = result.window()
     window = (result.t >= start - 1e-9) & (result.t <= end + 1e-9)
-    if np.count_nonzero(window) < 2:  # a run stopped before its window: use all of it
-        reason = (
-            f"the whole run: it stopped at {result.t[-1]:g} s, "
-            f"before the window {start:g}–{end:g} s"
-        )
-        start, end = 0.0, float(result.t[-1])
-        window = np.ones(len(result.t), dtype=bool)
-    elif result.t[-1] < end - 1e-9:
-        reason += f"; the run stopped at {result.t[-1]:g} s"
-        end = float(result.t[-1])
     sat_rows = np.flatnonzero(result.saturated.any(axis=1))
     excess = result.rotor_forces_commanded - result.rotor_forces
     forces = result.rotor_forces_commanded
