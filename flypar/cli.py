@@ -52,11 +52,15 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
+    if args.template and args.params:
+        raise InputError("--template prints the defaults: give --template or --params, not both")
     print(_load_params(args).to_toml(comments=True), end="")
     return 0
 
 
 def _cmd_gains(args: argparse.Namespace) -> int:
+    if args.template and (args.gains or args.gain):
+        raise InputError("--template prints the defaults: give --template or gains, not both")
     print(_load_gains(args).to_toml(comments=True), end="")
     return 0
 
@@ -99,15 +103,16 @@ _count = _bounded(int, 1, True, "at least 1")
 
 
 def _noise(text: str) -> float:
-    """An argparse type: a measurement noise half-width in [0, NOISE_MAX] (m or rad)."""
-    from .sim import NOISE_MAX
+    """An argparse type: a measurement noise half-width (m or rad), as :func:`check_noise`."""
+    from .sim import NOISE_MAX, check_noise
 
     value = _non_negative(text)
-    if value > NOISE_MAX:
+    try:
+        return check_noise(value)
+    except InputError:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a measurement noise: at most {NOISE_MAX:g} (m or rad)"
-        )
-    return value
+        ) from None
 
 
 def _gain(text: str) -> tuple[str, float]:
@@ -142,12 +147,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     params, gains = _load_params(args), _load_gains(args)
     out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
     save = {"formats": args.format, "dpi": args.dpi}
+    edge = {"t_e": args.te} if scenario == "square" else {}  # stabilise has no --te
     try:
         result = simulate(
             scenario,
             params=params,
             gains=gains,
-            t_e=getattr(args, "te", 3.0),
+            **edge,
             noise=args.noise,
             seed=args.seed,
             duration=args.duration,
@@ -372,13 +378,11 @@ def build_parser() -> argparse.ArgumentParser:
         "params", _cmd_params, "print the robot parameters as TOML, every field with its unit"
     )
     _add_params(p)
-    p.add_argument(
-        "--template", action="store_true", help="the defaults (the same as without --params)"
-    )
+    p.add_argument("--template", action="store_true", help="print the defaults (excludes --params)")
     p = command("gains", _cmd_gains, "print the controller gains as TOML, with their units")
     _add_gain_flags(p)
     p.add_argument(
-        "--template", action="store_true", help="the defaults (the same as without --gains)"
+        "--template", action="store_true", help="print the defaults (excludes --gains, --gain)"
     )
     return parser
 

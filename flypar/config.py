@@ -87,7 +87,7 @@ def _toml_value(value: object) -> str:
     return repr(value)
 
 
-def to_toml(obj: object, title: str, comments: bool = True) -> str:
+def to_toml(obj: object, title: str, comments: bool = False) -> str:
     """The dataclass instance ``obj`` as a TOML document, one key per field.
 
     With ``comments`` each key is preceded by its field's docstring (meaning and unit).

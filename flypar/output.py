@@ -13,7 +13,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import OutputError
+from .errors import InputError, OutputError
 
 #: Files that mark a folder as holding a run (``flypar square``, ``flypar stabilise``).
 RUN_FILES = ("summary.json", "log.npz")
@@ -77,8 +77,6 @@ def prepare_folder(
 
 def parse_formats(text: str) -> tuple[str, ...]:
     """Figure formats from ``"png,pdf"``; an unknown or empty entry is refused."""
-    from .errors import InputError
-
     formats = tuple(part.strip().lower() for part in text.split(","))
     bad = [f for f in formats if f not in FIGURE_FORMATS]
     if not formats or bad:

@@ -435,8 +435,9 @@ def _resumed_runs(folder: Path, config: dict) -> list[dict]:
     saved_path = folder / "sweep.json"
     if saved_path.exists():
         saved = json.loads(saved_path.read_text())
-        if saved != json.loads(json.dumps(config)):
-            changed = sorted(k for k in config if saved.get(k) != json.loads(json.dumps(config[k])))
+        asked = json.loads(json.dumps(config))  # as it would be saved (tuples become lists)
+        if saved != asked:
+            changed = sorted(k for k in asked if saved.get(k) != asked[k])
             raise OutputError(
                 folder,
                 f"holds a sweep with other options ({', '.join(changed)}); resume it with "

@@ -307,6 +307,10 @@ def test_templates_hold_every_field_with_its_unit(tmp_path, capsys):
     path = tmp_path / "gains.toml"
     path.write_text(text.replace("chain = 3.0", "chain = 4.0"))
     assert flypar.Gains.load(path) == flypar.Gains(chain=4.0)
+    # --template prints the defaults, so it does not combine with a file of one's own
+    assert main(["params", "--template", "--params", str(tmp_path / "robot.toml")]) == 2
+    assert main(["gains", "--template", "--gain", "chain=4"]) == 2
+    assert "--template prints the defaults" in capsys.readouterr().err
 
 
 def test_gains_from_toml_and_flags_reach_the_controller(tmp_path, monkeypatch):
