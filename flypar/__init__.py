@@ -11,6 +11,7 @@ a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
 """
 
 from .control import CascadeController, ControllerSettings, Gains
+from .disturbances import Disturbances
 from .equilibrium import HoverEquilibrium, hover_equilibrium
 from .errors import (
     DivergenceError,
@@ -33,12 +34,13 @@ from .sensors import SensorSettings
 from .sim import Result, SimulationOptions, simulate
 from .trajectory import Trajectory, hold, square
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "COORDINATES",
     "CascadeController",
     "ControllerSettings",
+    "Disturbances",
     "DivergenceError",
     "EstimatorSettings",
     "FlyparError",

@@ -133,6 +133,111 @@ def _load_gains(args: argparse.Namespace):
     return Gains.from_dict(values)
 
 
+def _vector(count: int, what: str):
+    """An argparse type: ``count`` comma-separated finite numbers."""
+
+    def parse(text: str) -> tuple[float, ...]:
+        parts = text.split(",")
+        try:
+            values = tuple(float(part) for part in parts)
+        except ValueError:
+            values = ()
+        if len(values) != count or not all(abs(v) < float("inf") for v in values):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}")
+        return values
+
+    return parse
+
+
+def _wind(text: str) -> tuple[float, float]:
+    std, tau = _vector(2, "STD,TAU, e.g. 0.3,0.5 (N, s)")(text)
+    if std < 0 or tau <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: STD must be >= 0 N and TAU > 0 s")
+    return std, tau
+
+
+def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("the plant is not the model (docs/robustness.md)")
+    group.add_argument(
+        "--plant-params",
+        metavar="FILE",
+        type=Path,
+        help="the plant's robot parameters as TOML (default: the controller's, --params)",
+    )
+    group.add_argument(
+        "--rotor-lag",
+        type=_non_negative,
+        default=0.0,
+        metavar="S",
+        help="time constant of each rotor's first-order lag (s, default 0)",
+    )
+    group.add_argument(
+        "--tool-force",
+        type=_vector(3, "FX,FY,FZ, e.g. 0,1,0 (N)"),
+        metavar="FX,FY,FZ",
+        help="force at the tool, world frame (N)",
+    )
+    group.add_argument(
+        "--tool-force-start",
+        type=_non_negative,
+        default=0.0,
+        metavar="S",
+        help="when the tool force starts (s, default 0)",
+    )
+    group.add_argument(
+        "--tool-force-period",
+        type=_positive,
+        metavar="S",
+        help="make the tool force a sinusoid of this period (s)",
+    )
+    group.add_argument(
+        "--wind",
+        type=_wind,
+        metavar="STD,TAU",
+        help="random force on each drone: std (N) and correlation time (s), e.g. 0.3,0.5",
+    )
+    group.add_argument(
+        "--wind-axes",
+        default="yz",
+        metavar="AXES",
+        help='world axes of the wind (default "yz", the robot\'s plane; "xyz" in 3-D)',
+    )
+    group.add_argument(
+        "--delay",
+        type=_bounded(int, 0, True, "a whole number of ticks >= 0"),
+        default=0,
+        metavar="N",
+        help="the controller sees the measurement of N ticks ago (default 0)",
+    )
+    group.add_argument(
+        "--no-disturbance-observer",
+        action="store_true",
+        help="do not estimate and cancel the acceleration the model does not explain",
+    )
+
+
+def _disturbances(args: argparse.Namespace):
+    from .disturbances import Disturbances
+
+    wind = args.wind or (0.0, 0.5)
+    return Disturbances(
+        rotor_time_constant=args.rotor_lag,
+        tool_force=args.tool_force or (0.0, 0.0, 0.0),
+        tool_force_start=args.tool_force_start,
+        tool_force_period=args.tool_force_period,
+        wind_std=wind[0],
+        wind_correlation_time=wind[1],
+        wind_axes=args.wind_axes,
+        measurement_delay=args.delay,
+    )
+
+
+def _plant_params(args: argparse.Namespace):
+    from .params import RobotParams
+
+    return None if args.plant_params is None else RobotParams.load(args.plant_params)
+
+
 def _progress(args: argparse.Namespace) -> bool:
     """Show a progress bar: not asked to be quiet, and the bar's stream is a terminal."""
     return not args.quiet and sys.stderr.isatty()
@@ -145,6 +250,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     scenario = "stabilise" if args.command in ("stabilise", "stabilize") else "square"
     params, gains = _load_params(args), _load_gains(args)
+    plant_params, disturbances = _plant_params(args), _disturbances(args)
     out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
     save = {"formats": args.format, "dpi": args.dpi}
     edge = {"t_e": args.te} if scenario == "square" else {}  # stabilise has no --te
@@ -158,6 +264,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             seed=args.seed,
             duration=args.duration,
             perturbation_compensation=not args.no_perturbation_compensation,
+            plant_params=plant_params,
+            disturbances=disturbances,
+            disturbance_observer=not args.no_disturbance_observer,
             progress=_progress(args),
         )
     except DivergenceError as exc:
@@ -249,6 +358,7 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     )
     parser.add_argument("--viz", action="store_true", help="replay the run in Meshcat afterwards")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_disturbance_flags(parser)
 
 
 def _formats(text: str) -> tuple[str, ...]:
@@ -269,16 +379,27 @@ def _noise_list(text: str) -> list[float]:
     return [_noise(part.strip()) for part in parts]
 
 
+def _mismatch(text: str) -> float:
+    value = _non_negative(text)
+    if value >= 0.5:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a fraction in [0, 0.5), e.g. 0.1")
+    return value
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import markdown, sweep
 
     result = sweep(
-        args.noise,
+        args.noise if args.noise is not None else ([1e-3] if args.mismatch else [1e-3, 3e-3, 1e-2]),
         args.seeds,
         t_e=args.te,
         duration=args.duration,
         params=_load_params(args) if args.params else None,
         gains=_load_gains(args) if (args.gains or args.gain) else None,
+        plant_params=_plant_params(args),
+        disturbances=_disturbances(args),
+        disturbance_observer=not args.no_disturbance_observer,
+        mismatch=args.mismatch,
         workers=args.workers,
         scheduler=args.scheduler,
         out=args.out,
@@ -328,9 +449,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--noise",
         type=_noise_list,
-        default=[1e-3, 3e-3, 1e-2],
         metavar="LIST",
-        help="comma-separated noise half-widths, each in [0, 0.1] (default 1e-3,3e-3,1e-2)",
+        help="comma-separated noise half-widths, each in [0, 0.1] (default 1e-3,3e-3,1e-2; "
+        "1e-3 with --mismatch)",
+    )
+    p.add_argument(
+        "--mismatch",
+        type=_mismatch,
+        default=0.0,
+        metavar="X",
+        help="draw every physical parameter of each run's plant uniformly within ±X "
+        "(a fraction in [0, 0.5)) of the controller's, seeded by the run's seed",
     )
     p.add_argument(
         "--seeds",
@@ -362,6 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     group.add_argument("--overwrite", action="store_true", help="replace the sweep in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_disturbance_flags(p)
     p = command("model", _cmd_model, "print the robot's summary and draw its default pose")
     _add_params(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")

@@ -20,6 +20,12 @@ One tick, at the measured state (q9, v9):
    the roll acceleration the attitude loop commands (``u_a``).
 5. The mixer's inverse turns (f, τ) into the eight rotor forces.
 
+Disturbance cancellation: given the state estimator's estimate ``b`` (9,) of the
+acceleration the model does not explain (:mod:`flypar.estimator`), the chain
+loop asks the model for ``u_p − b_p`` (eq. 22), the attitude loop for
+``u_a − b_a`` (eq. 28) and the lateral loop for ``ẍ_G = −k_px x_G − k_dx ẋ_G − b_x``
+(eq. 20): the inversion then produces ``u`` on the robot the model is not.
+
 Every matrix comes from Pinocchio at the measured state, each tick, through
 :class:`~flypar.evaluator.ModelEvaluator` (the fast twin of :mod:`flypar.dynamics`).
 """
@@ -37,7 +43,7 @@ from .dynamics import total_mass
 from .errors import ParameterError
 from .evaluator import ModelEvaluator
 from .filters import FilteredDerivative
-from .model import PHI1, PHI2, Q_A, Q_P, Robot
+from .model import PHI1, PHI2, Q_A, Q_P, Robot, X
 from .validation import as_vector
 
 
@@ -161,19 +167,26 @@ class CascadeController:
         q_p_desired: ArrayLike,
         qd_p_desired: ArrayLike,
         qdd_p_desired: ArrayLike,
+        disturbance: ArrayLike | None = None,
     ) -> ControlOutput:
-        """One tick at the measured ``q9``, ``v9`` (9,) towards q_p^d and its derivatives (4,)."""
+        """One tick at the measured ``q9``, ``v9`` (9,) towards q_p^d and its derivatives (4,).
+
+        ``disturbance`` (9,) is the estimated acceleration the model does not explain
+        (m/s², rad/s²; :attr:`StateEstimator.b`), cancelled in the dynamic inversion;
+        ``None``: none (the paper's controller).
+        """
+        b = None if disturbance is None else as_vector(disturbance, 9, "disturbance")
         q9 = as_vector(q9, 9, "q9")
         v9 = as_vector(v9, 9, "v9")
         q_p_d = as_vector(q_p_desired, 4, "q_p_desired")
         qd_p_d = as_vector(qd_p_desired, 4, "qd_p_desired")
         qdd_p_d = as_vector(qdd_p_desired, 4, "qdd_p_desired")
         terms = self.evaluator.tick_terms(q9, v9)  # Pinocchio, at the measured state
-        u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d)
-        u_theta = self.lateral_loop(terms, q9, f)
+        u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b)
+        u_theta = self.lateral_loop(terms, q9, f, b)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = self.attitude_filters(q_a_d)
-        u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f)
+        u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b)
         rotor_forces, predicted = self.allocate(terms, f, tau)
         return ControlOutput(
             rotor_forces=rotor_forces,
@@ -190,21 +203,25 @@ class CascadeController:
         )
 
     # -- the stages of one tick (unchecked; called by step) ------------------
-    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d):
+    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b=None):
         """Eq. (21), (22), (25): (u_p (4,), f_u (4,), thrusts f (2,), desired rolls (2,))."""
         e_p = q9[self._q_p] - q_p_d
         ed_p = v9[self._q_p] - qd_p_d
         u_p = qdd_p_d - self._kp_p * e_p - self._kd_p * ed_p  # eq. (21)
-        f_u = terms.M_t @ u_p + terms.c_t  # eq. (22), lower line
+        asked = u_p if b is None else u_p - b[self._q_p]  # the model's share of u_p
+        f_u = terms.M_t @ asked + terms.c_t  # eq. (22), lower line
         rolls = q9[self._rolls]
         f = -np.sin(rolls) * f_u[self._fy] + np.cos(rolls) * f_u[self._fz]  # eq. (22)
         u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
         return u_p, f_u, f, u_phi
 
-    def lateral_loop(self, terms, q9, f) -> float:
+    def lateral_loop(self, terms, q9, f, b=None) -> float:
         """Eq. (19)-(20), corrected (m_t multiplies): the desired pitch u_θ (rad)."""
         vertical = np.cos(q9[self._rolls]) @ f
-        return self._total_mass * (-self._kp_x * terms.x_G - self._kd_x * terms.vx_G) / vertical
+        acceleration = -self._kp_x * terms.x_G - self._kd_x * terms.vx_G
+        if b is not None:
+            acceleration -= b[X]
+        return self._total_mass * acceleration / vertical
 
     def attitude_filters(self, q_a_d):
         """Filtered first and second time derivatives of q_a^d (§5.1), each (4,)."""
@@ -213,14 +230,15 @@ class CascadeController:
             self._started = True
         return self._attitude_derivative(q_a_d)
 
-    def attitude_loop(self, terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f):
+    def attitude_loop(self, terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b=None):
         """Eq. (27), (29), (28): (u_a (4,), thrusts f (2,), torques τ (6,))."""
         e_a = q9[self._q_a] - q_a_d
         ed_a = v9[self._q_a] - qd_a_d
         u_a = qdd_a_d - self._kp_a * e_a - self._kd_a * ed_a  # eq. (27)
-        if self.settings.perturbation_compensation:
-            f = f + self._drone_mass * self._offsets * u_a[2:]  # eq. (29)
-        rhs = u_a + terms.M_inv_a @ (terms.c - terms.J_f.T @ f)
+        asked = u_a if b is None else u_a - b[self._q_a]  # the model's share of u_a
+        if self.settings.perturbation_compensation:  # eq. (29), the rolls the model is asked for
+            f = f + self._drone_mass * self._offsets * asked[2:]
+        rhs = asked + terms.M_inv_a @ (terms.c - terms.J_f.T @ f)
         return u_a, f, terms.A_tau_pinv @ rhs  # eq. (28), minimum-norm
 
     def allocate(self, terms, f, tau):

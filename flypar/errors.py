@@ -10,6 +10,10 @@ from __future__ import annotations
 class FlyparError(Exception):
     """Base class of every error raised by flypar on purpose."""
 
+    def __reduce__(self):
+        # Pickled with the arguments it was made from (errors cross process pools).
+        return type(self), getattr(self, "_arguments", self.args)
+
 
 class ParameterError(FlyparError, ValueError):
     """A robot parameter is missing, unknown, of the wrong type or physically impossible.
@@ -23,6 +27,7 @@ class ParameterError(FlyparError, ValueError):
     """
 
     def __init__(self, field: str, value: object, reason: str) -> None:
+        self._arguments = (field, value, reason)
         self.field = field
         self.value = value
         self.reason = reason
@@ -47,6 +52,7 @@ class OutputError(FlyparError, OSError):
     """
 
     def __init__(self, path: object, reason: str) -> None:
+        self._arguments = (path, reason)
         self.path = str(path)
         super().__init__(f"output {self.path}: {reason}")
 
@@ -73,6 +79,7 @@ class SimulationError(FlyparError, RuntimeError):
     """
 
     def __init__(self, message: str, time: float | None = None) -> None:
+        self._arguments = (message, time)
         self.time = time
         prefix = "" if time is None else f"t = {time:.4f} s: "
         super().__init__(prefix + message)
@@ -90,6 +97,7 @@ class TrajectoryError(FlyparError, ValueError):
     """
 
     def __init__(self, message: str, time: float, value: float) -> None:
+        self._arguments = (message, time, value)
         self.time = time
         self.value = value
         super().__init__(f"t = {time:.3f} s: {message}")
@@ -110,3 +118,4 @@ class DivergenceError(SimulationError):
         self.reason = reason
         self.result = result
         super().__init__(message, time)
+        self._arguments = (message, time, reason, result)

@@ -13,6 +13,14 @@ This is filtered differentiation with the model in the loop: the filter's gains
 follow from the noise levels (the higher the noise, the lower its bandwidth),
 and the model's prediction removes the lag a plain low-pass differentiator would
 add to the fast loops.
+
+Disturbance estimation (on by default): each filter gets a third state, the
+acceleration ``b`` the model does not explain, a random walk of rate std
+``disturbance_noise``: ``q̈ = a + b + w``, ``ḃ = w_b``. Its estimate corrects
+the prediction (so a wrong model, a payload or a push do not bias the
+velocities) and the controller cancels it (:meth:`CascadeController.step`);
+``M b`` is the generalized force (N, N·m) the model does not explain. Off, the
+filter is the two-state one above, bit for bit.
 """
 
 from __future__ import annotations
@@ -27,6 +35,10 @@ from .sensors import SensorSettings
 
 #: Default process noise (m/s² or rad/s²) per coordinate of q9.
 PROCESS_NOISE = (0.05, 0.5, 0.5, 0.2, 0.2, 2.0, 2.0, 5.0, 5.0)
+#: Default rate noise of the disturbance acceleration (m/s³ or rad/s³) per coordinate of q9.
+DISTURBANCE_NOISE = (0.003, 1.5, 1.5, 0.003, 0.003, 0.1, 0.1, 3.0, 3.0)
+#: Smallest measurement std (m or rad) the three-state gains are computed with (noise-free sensors).
+MEASUREMENT_STD_FLOOR = 1e-9
 
 
 @dataclass(frozen=True)
@@ -35,13 +47,18 @@ class EstimatorSettings:
 
     process_noise: tuple[float, ...] = PROCESS_NOISE
     """Std of the unmodelled acceleration per coordinate of q9 (m/s², rad/s²)."""
+    disturbance_estimation: bool = True
+    """Estimate the acceleration the model does not explain (a third filter state)."""
+    disturbance_noise: tuple[float, ...] = DISTURBANCE_NOISE
+    """Std of the rate of change of that acceleration per coordinate (m/s³, rad/s³): the
+    higher, the faster the estimate follows a change (and the noisier it is)."""
 
     def __post_init__(self) -> None:
-        w = np.asarray(self.process_noise, dtype=float)
-        if w.shape != (9,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-            raise InputError(
-                f"process_noise must be 9 positive numbers, got {self.process_noise!r}"
-            )
+        for name in ("process_noise", "disturbance_noise"):
+            value = getattr(self, name)
+            w = np.asarray(value, dtype=float)
+            if w.shape != (9,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+                raise InputError(f"{name} must be 9 positive numbers, got {value!r}")
 
 
 def steady_state_gain(dt: float, measurement_std: float, process_std: float) -> np.ndarray:
@@ -55,6 +72,34 @@ def steady_state_gain(dt: float, measurement_std: float, process_std: float) -> 
     lam = process_std * dt * dt / max(measurement_std, 1e-12)
     s = (4.0 + lam - np.sqrt(8.0 * lam + lam * lam)) / 4.0
     return np.array([1.0 - s * s, 2.0 * (1.0 - s) ** 2 / dt])
+
+
+def steady_state_gain_with_disturbance(
+    dt: float, measurement_std: float, process_std: float, disturbance_std: float
+) -> np.ndarray:
+    """Kalman gain (3,) on (q, q̇, b) of ``q̈ = a + b + w``, ``ḃ = w_b``, at steady state.
+
+    ``w`` is a white acceleration of std ``process_std`` held over each period and
+    ``b`` a random walk whose rate has std ``disturbance_std``. The prior covariance
+    solves the discrete Riccati equation, by the structure-preserving doubling
+    algorithm (quadratic convergence; the gain of the update from the prior).
+    """
+    F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    g = np.array([0.5 * dt * dt, dt, 0.0])
+    Q = process_std**2 * np.outer(g, g)
+    Q[2, 2] += disturbance_std**2 * dt
+    r = max(measurement_std, MEASUREMENT_STD_FLOOR) ** 2
+    A, G, X = F.T, np.zeros((3, 3)), Q
+    G[0, 0] = 1.0 / r
+    identity = np.eye(3)
+    for _ in range(100):
+        W = np.linalg.solve(identity + G @ X, identity)
+        A, G, X_next = A @ W @ A, G + A @ W @ G @ A.T, X + A.T @ X @ W @ A
+        converged = np.abs(X_next - X).max() <= 1e-14 * np.abs(X_next).max()
+        X = 0.5 * (X_next + X_next.T)
+        if converged:
+            break
+    return X[:, 0] / (X[0, 0] + r)
 
 
 class StateEstimator:
@@ -78,8 +123,23 @@ class StateEstimator:
             [steady_state_gain(dt, std[k], self.settings.process_noise[k]) for k in range(9)]
         )
         self.position_gain, self.velocity_gain = gains[:, 0], gains[:, 1]
+        self.disturbance_gain: np.ndarray | None = None
+        if self.settings.disturbance_estimation:
+            s = self.settings
+            gains = np.array(
+                [
+                    steady_state_gain_with_disturbance(
+                        dt, std[k], s.process_noise[k], s.disturbance_noise[k]
+                    )
+                    for k in range(9)
+                ]
+            )
+            self.position_gain, self.velocity_gain = gains[:, 0], gains[:, 1]
+            self.disturbance_gain = gains[:, 2]
         self.q = np.zeros(9)
         self.v = np.zeros(9)
+        self.b = np.zeros(9)
+        """The estimated unexplained acceleration (9,) (m/s², rad/s²); zeros when off."""
         self.predicted: np.ndarray | None = None
         """The model's q̈9 for the command in force until the next measurement (set by the loop)."""
         self._started = False
@@ -88,6 +148,7 @@ class StateEstimator:
         """Start from ``q9`` (9,), at rest unless ``v9`` is given."""
         self.q = np.array(q9, dtype=float)
         self.v = np.zeros(9) if v9 is None else np.array(v9, dtype=float)
+        self.b = np.zeros(9)
         self._started = True
 
     def update(
@@ -99,9 +160,13 @@ class StateEstimator:
             return self.q.copy(), self.v.copy()
         dt = self.dt
         a = np.zeros(9) if acceleration is None else acceleration
+        if self.disturbance_gain is not None:
+            a = a + self.b
         q_prior = self.q + dt * self.v + 0.5 * dt * dt * a
         v_prior = self.v + dt * a
         innovation = measured_q9 - q_prior
         self.q = q_prior + self.position_gain * innovation
         self.v = v_prior + self.velocity_gain * innovation
+        if self.disturbance_gain is not None:
+            self.b = self.b + self.disturbance_gain * innovation
         return self.q.copy(), self.v.copy()

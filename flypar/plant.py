@@ -26,7 +26,9 @@ Integration
 Inputs
     Eight rotor forces (drone 1's f1..f4, then drone 2's), held over the control
     period (zero-order hold), clipped to the rotor limits with every clipping
-    reported; or the two body wrenches directly (no limits).
+    reported, then optionally lagged (:class:`~flypar.disturbances.RotorLag`); or the
+    two body wrenches directly (no limits). External forces in the world frame at
+    the tool and at the drones' CoMs (:mod:`flypar.disturbances`) can be added.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .allocation import Mixer, Saturation
+from .disturbances import EXTERNAL_FORCE_POINTS, RotorLag
 from .errors import InputError, SimulationError
 from .model import Robot
 from .validation import as_vector
@@ -52,6 +55,7 @@ DEFAULT_SUBSTEPS = 1
 RESIDUAL_BOUND = 1e-6
 
 LOCAL = pin.ReferenceFrame.LOCAL
+WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @dataclass(frozen=True)
@@ -83,6 +87,9 @@ class Plant:
         Integration steps per control period.
     scheme : str
         One of :data:`SCHEMES`.
+    rotor_time_constant : float
+        Time constant (s) of the rotors' first-order lag behind their clipped
+        command; 0 (the default): the rotors give what they are asked at once.
 
     Examples
     --------
@@ -100,8 +107,10 @@ class Plant:
         dt: float = 1e-3,
         substeps: int = DEFAULT_SUBSTEPS,
         scheme: str = "rk4",
+        rotor_time_constant: float = 0.0,
     ) -> None:
         self.settings = PlantSettings(dt, substeps, scheme)
+        self.rotor_lag = RotorLag(rotor_time_constant, dt) if rotor_time_constant > 0 else None
         self.robot = robot
         self.model = robot.model
         self.data = robot.data
@@ -115,10 +124,16 @@ class Plant:
         self._ff2 = slice(i.drone2_v, i.drone2_v + 6)
         self._root = slice(0, 6)  # B1's free-flyer in the independent velocity (9,)
         self._drone1_frame = robot.frame_ids["drone1_com"]
+        self._external_frames = [robot.frame_ids[name] for name in EXTERNAL_FORCE_POINTS]
+        self._external: np.ndarray | None = None
         self._mixer = Mixer(robot.params)
         self._step = np.zeros(self.model.nv)
         self.saturations: list[Saturation] = []
+        self.clipped_rotor_forces = np.zeros(8)
+        """(8,) the last step's command clipped to the rotor limits (N)."""
         self.applied_rotor_forces = np.zeros(8)
+        """(8,) the rotor forces the last step applied (N): clipped, then lagged (their
+        mean over the period)."""
         self._paper_state: tuple[np.ndarray, np.ndarray] | None = None
         self._residual = 0.0
         self.reset(_default_q9())
@@ -130,6 +145,8 @@ class Plant:
         self._set_state(*self.robot.to_pinocchio(q9, v9))
         self.time = float(time)
         self.saturations = []
+        if self.rotor_lag is not None:
+            self.rotor_lag.reset()
 
     def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         self._q, self._v = q, v
@@ -177,16 +194,28 @@ class Plant:
         return float(kinetic + pin.computePotentialEnergy(self.model, self.data, self._q))
 
     # -- dynamics -------------------------------------------------------------
-    def generalized_force(self, q: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
-        """τ (15,) of the drones' body wrenches (2, 6) at their CoMs, in their body frames."""
-        J_G1 = pin.computeFrameJacobian(self.model, self.data, q, self._drone1_frame, LOCAL)
+    def generalized_force(
+        self, q: np.ndarray, wrenches: np.ndarray, external: np.ndarray | None = None
+    ) -> np.ndarray:
+        """τ (15,) of the drones' body wrenches (2, 6) at their CoMs, in their body frames,
+        plus that of ``external`` (3, 3) world forces (N) at the tool and the drones' CoMs."""
+        if external is None:
+            J_G1 = pin.computeFrameJacobian(self.model, self.data, q, self._drone1_frame, LOCAL)
+        else:
+            pin.computeJointJacobians(self.model, self.data, q)
+            J_G1 = pin.getFrameJacobian(self.model, self.data, self._drone1_frame, LOCAL)
         tau = J_G1.T @ wrenches[0]
         tau[self._ff2] += wrenches[1]  # drone 2's free-flyer frame is its CoM frame
+        if external is not None:
+            for frame, force in zip(self._external_frames, external, strict=True):
+                if force.any():
+                    J = pin.getFrameJacobian(self.model, self.data, frame, WORLD_ALIGNED)
+                    tau += J[:3].T @ force
         return tau
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
         """Pinocchio's constrained acceleration (15,) at (q, v) under ``wrenches`` (2, 6)."""
-        tau = self.generalized_force(q, wrenches)
+        tau = self.generalized_force(q, wrenches, self._external)
         a = pin.constraintDynamics(
             self.model,
             self.data,
@@ -257,7 +286,11 @@ class Plant:
 
     # -- stepping -------------------------------------------------------------
     def step(
-        self, rotor_forces: ArrayLike | None = None, *, wrenches: ArrayLike | None = None
+        self,
+        rotor_forces: ArrayLike | None = None,
+        *,
+        wrenches: ArrayLike | None = None,
+        external_forces: ArrayLike | None = None,
     ) -> Saturation | None:
         """Advance one control period ``dt`` with inputs held constant.
 
@@ -270,6 +303,9 @@ class Plant:
         wrenches : (2, 6) array, optional
             Instead of rotor forces: each drone's body wrench at its CoM
             ``[fx, fy, fz, τx, τy, τz]`` (N, N·m), applied as given.
+        external_forces : (3, 3) array, optional
+            World-frame forces (N) held over the period, at the tool, drone 1's CoM
+            and drone 2's CoM (rows, :data:`~flypar.disturbances.EXTERNAL_FORCE_POINTS`).
 
         Returns
         -------
@@ -285,12 +321,23 @@ class Plant:
                 rotors = tuple(int(k) for k in np.flatnonzero(excess))
                 saturation = Saturation(self.time, rotors, excess)
                 self.saturations.append(saturation)
+            self.clipped_rotor_forces = applied
+            if self.rotor_lag is not None:
+                applied = self.rotor_lag.step(applied)
             self.applied_rotor_forces = applied
             w = self._mixer.wrenches(applied)
         else:
             w = np.asarray(wrenches, dtype=float)
             if w.shape != (2, 6) or not np.all(np.isfinite(w)):
                 raise InputError(f"wrenches must be a finite (2, 6) array, got shape {w.shape}")
+        self._external = None
+        if external_forces is not None:
+            external = np.asarray(external_forces, dtype=float)
+            if external.shape != (3, 3) or not np.all(np.isfinite(external)):
+                raise InputError(
+                    f"external_forces must be a finite (3, 3) array (N), got {external_forces!r}"
+                )
+            self._external = external if external.any() else None
         h = self.settings.dt / self.settings.substeps
         for _ in range(self.settings.substeps):
             self._advance(h, w)

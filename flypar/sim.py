@@ -6,10 +6,17 @@ the same for ``SQUARE_START`` = 3 s, then runs the square, ``t_e`` seconds per
 edge. Each control period the sensors measure the plant, the controller computes
 the rotor forces from the measurement only, and the plant advances ``dt`` with
 those forces held (zero-order hold).
+
+The plant may be another robot than the controller's model (``plant_params``) and
+may be disturbed (:class:`~flypar.disturbances.Disturbances`: rotor lag, a force
+at the tool, wind on the drones, a measurement delay); the state estimator's
+disturbance estimation (on by default) lets the controller cancel what its model
+does not explain.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -20,6 +27,7 @@ import numpy as np
 
 from .checks import check_flyable, check_trajectory, summary_window
 from .control import CascadeController, ControllerSettings, Gains
+from .disturbances import Disturbances, Wind, external_forces
 from .errors import (
     DivergenceError,
     InputError,
@@ -60,8 +68,23 @@ LOG_COLUMNS = {
     "thrusts": ((2,), "N", "f1z, f2z (eq. 22/29)"),
     "torques": ((6,), "N·m", "τ (eq. 28)"),
     "rotor_forces_commanded": ((8,), "N", "rotor forces from the controller"),
-    "rotor_forces": ((8,), "N", "rotor forces applied (after clipping to the limits)"),
+    "rotor_forces": ((8,), "N", "rotor forces commanded, clipped to the rotor limits"),
+    "rotor_forces_applied": (
+        (8,),
+        "N",
+        "rotor forces the plant applied: clipped, then lagged (mean over the tick)",
+    ),
     "saturated": ((8,), "bool", "which rotors were clipped at this tick"),
+    "external_forces": (
+        (3, 3),
+        "N",
+        "world-frame forces applied on the tool, drone 1's CoM and drone 2's CoM (rows)",
+    ),
+    "disturbance_estimated": (
+        (9,),
+        "m/s², rad/s²",
+        "the estimator's unexplained acceleration b of q9 (zeros when off)",
+    ),
     "effector_error": ((), "m", "distance of the tool from its desired position (x^d = 0)"),
     "q_p_error": ((4,), "m, rad", "q_p − q_p^d"),
     "drone_rates": ((2,), "rad/s", "true drone roll rates φ̇1, φ̇2"),
@@ -85,6 +108,11 @@ class SimulationOptions:
     requested_window: tuple[float, float] | None = None
     """The summary's window (s) asked for by the caller; ``None``: the trajectory's own
     (see :meth:`Result.window`)."""
+    disturbance_observer: bool = True
+    """Whether the estimator estimated, and the controller cancelled, the unexplained
+    acceleration."""
+    disturbances: Disturbances = field(default_factory=Disturbances)
+    """The disturbances applied to the plant."""
 
 
 @dataclass
@@ -98,6 +126,7 @@ class Result:
 
     options: SimulationOptions
     params: RobotParams
+    """The controller's (and estimator's) model."""
     t: np.ndarray
     q: np.ndarray
     v: np.ndarray
@@ -111,13 +140,18 @@ class Result:
     torques: np.ndarray
     rotor_forces_commanded: np.ndarray
     rotor_forces: np.ndarray
+    rotor_forces_applied: np.ndarray
     saturated: np.ndarray
+    external_forces: np.ndarray
+    disturbance_estimated: np.ndarray
     effector_error: np.ndarray
     q_p_error: np.ndarray
     drone_rates: np.ndarray
     loop_residual: np.ndarray
     summary: dict = field(default_factory=dict)
     trajectory: Trajectory | None = None
+    plant_params: RobotParams | None = None
+    """The plant's robot, when it is not the controller's model (``None``: the same)."""
 
     def window(self) -> tuple[tuple[float, float], str]:
         """The interval (s) the summary's errors are computed over, and why.
@@ -177,14 +211,29 @@ class Result:
         return paths
 
 
-def _resolve_params(params: RobotParams | str | Path | None) -> RobotParams:
+def _resolve_params(params: RobotParams | str | Path | None, name: str = "params") -> RobotParams:
     if params is None:
         return RobotParams()
     if isinstance(params, RobotParams):
         return params
     if isinstance(params, (str, Path)):
         return RobotParams.load(params)
-    raise ParameterError("params", params, "must be a RobotParams, a TOML file path or None")
+    raise ParameterError(name, params, "must be a RobotParams, a TOML file path or None")
+
+
+def parameter_differences(model: RobotParams, plant: RobotParams) -> dict:
+    """The plant's parameters that differ from the model's: name → [model, plant]."""
+    return {
+        f.name: _json_value([getattr(model, f.name), getattr(plant, f.name)])
+        for f in dataclasses.fields(RobotParams)
+        if getattr(model, f.name) != getattr(plant, f.name)
+    }
+
+
+def _json_value(value):
+    if isinstance(value, tuple | list):
+        return [_json_value(v) for v in value]
+    return value
 
 
 def _check_options(o: SimulationOptions) -> None:
@@ -254,6 +303,9 @@ def simulate(
     trajectory: Trajectory | None = None,
     divergence_bound: float = DIVERGENCE_BOUND,
     window: tuple[float, float] | None = None,
+    plant_params: RobotParams | str | Path | None = None,
+    disturbances: Disturbances | None = None,
+    disturbance_observer: bool | None = None,
     progress: bool = False,
 ) -> Result:
     """Run one of the paper's closed-loop experiments.
@@ -291,6 +343,14 @@ def simulate(
     window : (float, float), optional
         The interval (s) of the summary's errors; default: the trajectory's
         motion, or the last second of a hold (:func:`flypar.checks.summary_window`).
+    plant_params : RobotParams, TOML path or None
+        The robot the plant simulates, when it is not the controller's model
+        (``None``: the controller's). The summary records where they differ.
+    disturbances : Disturbances, optional
+        Rotor lag, tool force, wind and measurement delay (default: none).
+    disturbance_observer : bool, optional
+        Estimate and cancel the acceleration the model does not explain; default:
+        that of ``estimator`` (on unless it says otherwise).
     progress : bool
         Show a progress bar.
 
@@ -313,6 +373,21 @@ def simulate(
         chain in the singular band); its ``result`` holds the log up to then.
     """
     scenario = _ALIASES.get(scenario, scenario)
+    if disturbances is None:
+        disturbances = Disturbances()
+    elif not isinstance(disturbances, Disturbances):
+        raise InputError(
+            f"disturbances must be a flypar.Disturbances, got {type(disturbances).__name__}"
+        )
+    estimator_settings = estimator or EstimatorSettings()
+    if disturbance_observer is not None:
+        if not isinstance(disturbance_observer, bool):
+            raise InputError(
+                f"disturbance_observer must be True or False, got {disturbance_observer!r}"
+            )
+        estimator_settings = replace(
+            estimator_settings, disturbance_estimation=disturbance_observer
+        )
     if noise == 0:
         encoder_counts = None
     options = SimulationOptions(
@@ -324,10 +399,17 @@ def simulate(
         perturbation_compensation,
         encoder_counts,
         divergence_bound=divergence_bound,
+        disturbance_observer=estimator_settings.disturbance_estimation,
+        disturbances=disturbances,
     )
     _check_options(options)
     if robot is None:
         robot = load_robot(_resolve_params(params))
+    plant_robot = robot
+    if plant_params is not None:
+        plant_params = _resolve_params(plant_params, "plant_params")
+        if plant_params != robot.params:
+            plant_robot = load_robot(plant_params)
     settings = controller or ControllerSettings(
         gains=gains or Gains(),
         perturbation_compensation=perturbation_compensation,
@@ -343,12 +425,27 @@ def simulate(
         raise InputError(f"trajectory must be a flypar.Trajectory, got {type(trajectory).__name__}")
     options = _resolve_run(options, trajectory, window)
     check_trajectory(robot, trajectory, options.duration, start_q9[list(Q_P)])
-    check_flyable(robot, np.vstack([start_q9[list(Q_P)], trajectory.waypoints]))
-    plant = Plant(robot, dt=options.dt)
+    poses = np.vstack([start_q9[list(Q_P)], trajectory.waypoints])
+    check_flyable(robot, poses)
+    if plant_robot is not robot:
+        check_flyable(plant_robot, poses)
+    plant = Plant(plant_robot, dt=options.dt, rotor_time_constant=disturbances.rotor_time_constant)
     plant.reset(start_q9)
-    sensor = Sensors(sensor_settings)
-    observer = StateEstimator(sensor_settings, options.dt, estimator)
-    cascade = CascadeController(robot, settings)
+    loop = _Loop(
+        Sensors(sensor_settings),
+        StateEstimator(sensor_settings, options.dt, estimator_settings),
+        CascadeController(robot, settings),
+        disturbances,
+        Wind(
+            disturbances.wind_std,
+            disturbances.wind_correlation_time,
+            options.dt,
+            sensor_settings.seed,
+            disturbances.wind_axes,
+        )
+        if disturbances.wind_std > 0
+        else None,
+    )
 
     n = int(round(options.duration / options.dt))
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
@@ -358,22 +455,31 @@ def simulate(
     failure = None
     try:
         for k in range(n + 1):
-            failure = _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log)
+            failure = _run_tick(k, options, plant, loop, trajectory, log)
             if failure is None and k < n:
                 clipped_before = len(plant.saturations)
+                external = external_forces(disturbances, k * options.dt, loop.wind)
                 try:
-                    plant.step(log["rotor_forces_commanded"][k])
+                    plant.step(log["rotor_forces_commanded"][k], external_forces=external)
                 except SimulationError as exc:  # NaN state, loop opened
                     reason = "nan" if "NaN" in str(exc) else "loop_residual"
                     failure = (k + 1, str(exc).split(": ", 1)[-1], reason)
                 new = plant.saturations[clipped_before:]
                 saturation = new[0] if new else None
                 # the plant clips before it integrates: what it applied, even if it failed
-                log["rotor_forces"][k] = plant.applied_rotor_forces
+                log["rotor_forces"][k] = plant.clipped_rotor_forces
+                log["rotor_forces_applied"][k] = plant.applied_rotor_forces
+                if external is not None:
+                    log["external_forces"][k] = external
                 if saturation is not None:
                     log["saturated"][k, list(saturation.rotors)] = True
             elif failure is None:  # the last row: what the plant would apply
-                log["rotor_forces"][k] = cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
+                clipped = loop.cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
+                log["rotor_forces"][k] = clipped
+                log["rotor_forces_applied"][k] = (
+                    clipped if plant.rotor_lag is None else (plant.rotor_lag.forces)
+                )
+                log["external_forces"][k] = log["external_forces"][k - 1] if k else 0.0
             if failure is not None:
                 break
             if bar is not None and k % 100 == 0:
@@ -390,6 +496,7 @@ def simulate(
             partial = Result(
                 options=options,
                 params=robot.params,
+                plant_params=None if plant_robot is robot else plant_robot.params,
                 trajectory=trajectory,
                 **{name: column[:rows] for name, column in log.items()},
             )
@@ -402,7 +509,13 @@ def simulate(
             reason,
             partial,
         )
-    result = Result(options=options, params=robot.params, trajectory=trajectory, **log)
+    result = Result(
+        options=options,
+        params=robot.params,
+        plant_params=None if plant_robot is robot else plant_robot.params,
+        trajectory=trajectory,
+        **log,
+    )
     result.summary = summarize(result, wall_time=wall)
     return result
 
@@ -412,7 +525,30 @@ def _effector_error(q9: np.ndarray, q_p_desired: np.ndarray) -> float:
     return math.sqrt(q9[0] ** 2 + (q9[1] - q_p_desired[0]) ** 2 + (q9[2] - q_p_desired[1]) ** 2)
 
 
-def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
+@dataclass
+class _Loop:
+    """What runs on the robot's computer (sensors, estimator, controller) and the wind."""
+
+    sensor: Sensors
+    observer: StateEstimator
+    cascade: CascadeController
+    disturbances: Disturbances
+    wind: Wind | None
+    measurements: list = field(default_factory=list)
+
+    def measure(self, q9: np.ndarray) -> np.ndarray:
+        """The measurement of this tick, and the one the controller sees (after the delay)."""
+        q_m = self.sensor.measure(q9)
+        delay = self.disturbances.measurement_delay
+        if delay == 0:
+            return q_m, q_m
+        self.measurements.append(q_m)
+        seen = self.measurements[max(0, len(self.measurements) - 1 - delay)]
+        del self.measurements[: max(0, len(self.measurements) - 1 - delay)]
+        return q_m, seen
+
+
+def _run_tick(k, options, plant, loop, trajectory, log):
     """Measure, estimate, control and log tick ``k``; return a failure or None.
 
     A failure is ``(rows kept, message, reason)``: the tick's state is out of
@@ -438,9 +574,11 @@ def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
             ),
             "singularity",
         )
-    q_m = sensor.measure(q9)
-    q_e, v_e = observer.update(q_m, observer.predicted)
-    out = cascade.step(q_e, v_e, desired, rate, acceleration)
+    observer = loop.observer
+    q_m, q_seen = loop.measure(q9)
+    q_e, v_e = observer.update(q_seen, observer.predicted)
+    b = observer.b if observer.disturbance_gain is not None else None
+    out = loop.cascade.step(q_e, v_e, desired, rate, acceleration, b)
     observer.predicted = out.predicted_acceleration
     row = {
         "t": t,
@@ -459,6 +597,8 @@ def _run_tick(k, options, plant, sensor, observer, cascade, trajectory, log):
         "drone_rates": v9[[PHI1, PHI2]],
         "loop_residual": plant.constraint_residual,
     }
+    if b is not None:
+        row["disturbance_estimated"] = b
     row["effector_error"] = error
     for name, value in row.items():
         log[name][k] = value
@@ -498,6 +638,13 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
         "seed": int(o.seed),
         "encoder_counts": o.encoder_counts,
         "perturbation_compensation": o.perturbation_compensation,
+        "disturbance_observer": o.disturbance_observer,
+        "disturbances": o.disturbances.differences(),
+        "plant_differs": (
+            {}
+            if result.plant_params is None
+            else parameter_differences(result.params, result.plant_params)
+        ),
         "window_s": [start, end],
         "window_reason": reason,
         "effector_error_mm": _stats(result.effector_error[window], 1e3),

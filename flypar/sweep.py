@@ -18,13 +18,21 @@ import socket
 import time
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import DivergenceError, FlyparError, InputError, OutputError, SchedulerError
+from .disturbances import Disturbances
+from .errors import (
+    DivergenceError,
+    FlyparError,
+    InputError,
+    OutputError,
+    ParameterError,
+    SchedulerError,
+)
 from .output import SWEEP_FILES, prepare_folder
 from .params import RobotParams
 
@@ -61,6 +69,57 @@ class SweepResult:
     """Runs found in ``runs.csv`` and not run again (``resume``)."""
 
 
+#: What a mismatch sweep leaves alone: the rotor limits (the actuator's, known) and gravity.
+NOT_MISMATCHED = ("rotor_force_min", "rotor_force_max", "gravity")
+#: The physical parameters a mismatch sweep draws: every other field of RobotParams.
+MISMATCHED = tuple(f.name for f in fields(RobotParams) if f.name not in NOT_MISMATCHED)
+#: Largest mismatch fraction accepted: beyond, parameters can lose their meaning (d ≥ L).
+MISMATCH_MAX = 0.5
+
+
+def check_mismatch(mismatch: float) -> float:
+    """``mismatch`` if it is a fraction in [0, :data:`MISMATCH_MAX`)."""
+    if isinstance(mismatch, bool) or not isinstance(mismatch, (int, float)):
+        raise ParameterError("mismatch", mismatch, "must be a number")
+    if not (math.isfinite(mismatch) and 0.0 <= mismatch < MISMATCH_MAX):
+        raise ParameterError(
+            "mismatch", mismatch, f"must be a fraction in [0, {MISMATCH_MAX:g}), e.g. 0.1"
+        )
+    return float(mismatch)
+
+
+def mismatched_params(model: RobotParams, mismatch: float, seed: int) -> RobotParams:
+    """The plant of one mismatch run: every parameter of :data:`MISMATCHED` drawn uniformly
+    within ±``mismatch`` (a fraction) of ``model``'s, seeded by ``seed``.
+
+    Each principal moment of the drone's inertia is drawn on its own (off-diagonal
+    terms are scaled with the geometric mean of their two moments' factors).
+    """
+    check_mismatch(mismatch)
+    rng = np.random.default_rng([int(seed), 0x4D49534D])  # its own stream: "MISM"
+    values = {}
+    for name in MISMATCHED:
+        if name == "drone_inertia":
+            factors = 1.0 + rng.uniform(-mismatch, mismatch, 3)
+            scale = np.sqrt(np.outer(factors, factors))
+            values[name] = tuple(map(tuple, np.array(model.drone_inertia) * scale))
+        else:
+            values[name] = getattr(model, name) * (1.0 + rng.uniform(-mismatch, mismatch))
+    return replace(model, **values)
+
+
+def plant_columns(plant: RobotParams) -> dict[str, float]:
+    """The drawn parameters of a mismatch run as ``runs.csv`` columns (``plant_<name>``)."""
+    columns = {}
+    for name in MISMATCHED:
+        if name == "drone_inertia":
+            for k, axis in enumerate("xyz"):
+                columns[f"plant_drone_inertia_{axis}{axis}"] = plant.drone_inertia[k][k]
+        else:
+            columns[f"plant_{name}"] = getattr(plant, name)
+    return columns
+
+
 def run_one(
     noise: float,
     seed: int,
@@ -68,15 +127,28 @@ def run_one(
     duration: float | None = None,
     params: dict | None = None,
     gains: dict | None = None,
+    plant_params: dict | None = None,
+    disturbances: dict | None = None,
+    disturbance_observer: bool = True,
+    mismatch: float = 0.0,
 ) -> dict:
-    """One square run; returns its row of ``runs.csv`` (never raises for a diverged run)."""
+    """One square run; returns its row of ``runs.csv`` (never raises for a diverged run).
+
+    With ``mismatch`` > 0 the plant's parameters are drawn around the controller's
+    (:func:`mismatched_params`, seeded by ``seed``) and the row keeps them.
+    """
     from .control import Gains
+    from .disturbances import Disturbances
     from .sim import simulate
 
     started = time.perf_counter()
     row = {"noise": noise, "seed": seed, "t_e": t_e}
-    robot_params = RobotParams.from_dict(params) if params else None
+    robot_params = RobotParams.from_dict(params) if params else RobotParams()
+    plant = RobotParams.from_dict(plant_params) if plant_params else None
     try:
+        if mismatch > 0:
+            plant = mismatched_params(plant or robot_params, mismatch, seed)
+            row |= plant_columns(plant)
         result = simulate(
             "square",
             params=robot_params,
@@ -85,6 +157,9 @@ def run_one(
             noise=noise,
             seed=seed,
             duration=duration,
+            plant_params=plant,
+            disturbances=Disturbances(**disturbances) if disturbances else None,
+            disturbance_observer=disturbance_observer,
         )
         summary = result.summary
         row["status"] = "ok"
@@ -231,11 +306,46 @@ def markdown(table: Sequence[dict], runs: Sequence[dict] = ()) -> str:
 
 
 def _plot(table: Sequence[dict], path: Path) -> None:
+    _save(sweep_figure(table), path)
+
+
+def _save(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    fig = sweep_figure(table)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def mismatch_figure(runs: Sequence[dict], mismatch: float, target_mm: float = 3.0):
+    """A mismatch sweep's effector RMS per run, against the plant's tool-mass and
+    drone-mass errors (%), with the runs that did not complete marked."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    model = RobotParams()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), layout="constrained", sharey=True)
+    for ax, name, label in (
+        (axes[0], "effector_mass", "tool mass error (%)"),
+        (axes[1], "drone_mass", "drone mass error (%)"),
+    ):
+        for status, marker, color in (("ok", "o", "tab:blue"), ("diverged", "x", "tab:red")):
+            rows = [r for r in runs if r["status"] == status and f"plant_{name}" in r]
+            error = [100.0 * (float(r[f"plant_{name}"]) / getattr(model, name) - 1.0) for r in rows]
+            rms = [r["effector_rms_mm"] for r in rows]
+            if rows:
+                ax.plot(error, rms, marker, color=color, ls="", label=f"{status} ({len(rows)})")
+        ax.axhline(target_mm, color="0.4", ls="--", lw=1.0, label=f"{target_mm:g} mm")
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("effector RMS over the square (mm)")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(
+        f"square on {len(runs)} plants drawn within ±{100 * mismatch:g} % of the model",
+        fontsize=10,
+    )
+    return fig
 
 
 def sweep_figure(table: Sequence[dict]):
@@ -302,6 +412,10 @@ def sweep(
     duration: float | None = None,
     params: RobotParams | None = None,
     gains: Gains | None = None,
+    plant_params: RobotParams | None = None,
+    disturbances: Disturbances | None = None,
+    disturbance_observer: bool = True,
+    mismatch: float = 0.0,
     workers: int | None = None,
     scheduler: str | None = None,
     out: str | Path | None = None,
@@ -317,8 +431,13 @@ def sweep(
         Noise half-widths (m or rad), each in [0, :data:`flypar.sim.NOISE_MAX`].
     seeds : int or sequence of int
         A count N (seeds 0 … N − 1) or the seeds themselves.
-    t_e, duration, params, gains :
+    t_e, duration, params, gains, plant_params, disturbances, disturbance_observer :
         As for :func:`flypar.simulate` (``duration`` shortens every run).
+    mismatch : float
+        A fraction in [0, 0.5): each run's plant draws every physical parameter
+        (:data:`MISMATCHED`) uniformly within ±``mismatch`` of the controller's
+        (or of ``plant_params``), seeded by the run's seed; ``runs.csv`` keeps the
+        drawn values (``plant_*`` columns) and ``mismatch.png`` plots the errors.
     workers : int, optional
         Local processes (default: the machine's cores). Ignored with ``scheduler``.
     scheduler : str, optional
@@ -357,9 +476,27 @@ def sweep(
         raise InputError("resume needs an output folder, and excludes overwrite")
     if scheduler is not None:
         check_scheduler(scheduler)
+    check_mismatch(mismatch)
+    if disturbances is not None and not isinstance(disturbances, Disturbances):
+        raise InputError(
+            f"disturbances must be a flypar.Disturbances, got {type(disturbances).__name__}"
+        )
     param_dict = asdict(params) if params is not None else None
     gain_dict = asdict(gains) if gains is not None else None
-    config = {"t_e": t_e, "duration": duration, "params": param_dict, "gains": gain_dict}
+    plant_dict = asdict(plant_params) if plant_params is not None else None
+    disturbance_dict = (
+        asdict(disturbances) if disturbances is not None and disturbances.any else None
+    )
+    config = {
+        "t_e": t_e,
+        "duration": duration,
+        "params": param_dict,
+        "gains": gain_dict,
+        "plant_params": plant_dict,
+        "disturbances": disturbance_dict,
+        "disturbance_observer": bool(disturbance_observer),
+        "mismatch": mismatch,
+    }
     folder = None
     done: list[dict] = []
     if out is not None:
@@ -375,7 +512,8 @@ def sweep(
         (folder / "sweep.json").write_text(json.dumps(config, indent=2) + "\n")
         appending = resume and (folder / "runs.csv").exists()
         runs_file = (folder / "runs.csv").open("a" if appending else "w", newline="")
-        writer = csv.DictWriter(runs_file, fieldnames=RUN_FIELDS)
+        fields = RUN_FIELDS + (tuple(plant_columns(RobotParams())) if mismatch > 0 else ())
+        writer = csv.DictWriter(runs_file, fieldnames=fields)
         if not appending:
             writer.writeheader()
     bar = None
@@ -386,7 +524,16 @@ def sweep(
     runs: list[dict] = []
     interrupted = False
     client = pool = None
-    arguments = (t_e, duration, param_dict, gain_dict)
+    arguments = (
+        t_e,
+        duration,
+        param_dict,
+        gain_dict,
+        plant_dict,
+        disturbance_dict,
+        bool(disturbance_observer),
+        mismatch,
+    )
     try:
         if not tasks:
             completed = []
@@ -424,6 +571,9 @@ def sweep(
     result = SweepResult(runs, aggregate(runs), interrupted, skipped=len(done))
     if folder is not None:
         result.paths = {"runs": folder / "runs.csv", **_write_table(result.table, runs, folder)}
+        if mismatch > 0 and runs:
+            result.paths["mismatch_plot"] = folder / "mismatch.png"
+            _save(mismatch_figure(runs, mismatch), result.paths["mismatch_plot"])
     return result
 
 

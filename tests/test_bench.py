@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
@@ -40,3 +41,16 @@ def test_scenario(tmp_path, with_profile):
     figures = scenario.run(duration=0.02, out=tmp_path, quiet=True, with_profile=with_profile)
     assert figures["simulated_s"] == pytest.approx(0.02)
     assert ("profile" in figures) == with_profile
+
+
+def test_disturbance_designs_integral_cascade_flies(monkeypatch):
+    import disturbance_designs
+
+    import flypar
+    import flypar.sim
+
+    plain = flypar.simulate("square", duration=0.05, disturbance_observer=False)
+    monkeypatch.setattr(flypar.sim, "CascadeController", disturbance_designs.IntegralCascade)
+    result = flypar.simulate("square", duration=0.05, disturbance_observer=False)
+    assert len(result.t) == 51 and result.summary["effector_error_mm"]["max"] < 5.0
+    assert not np.array_equal(result.rotor_forces_commanded, plain.rotor_forces_commanded)
