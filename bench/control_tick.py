@@ -28,11 +28,18 @@ WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def record(ticks: int):
-    """Estimated (q9, v9) and desired (q_p, q̇_p, q̈_p) of the first ``ticks`` ticks of the square."""
+    """Estimated (q9, v9), desired (q_p, q̇_p, q̈_p) and estimated disturbance b (9,) of the
+    first ``ticks`` ticks of the square (the default controller: disturbance estimation on)."""
     result = flypar.simulate("square", t_e=3.0, noise=1e-3, seed=0, duration=max(ticks, 2) * 1e-3)
     references = [result.trajectory(t) for t in result.t]
     return result, [
-        (result.q_estimated[k], result.v_estimated[k], *references[k]) for k in range(len(result.t))
+        (
+            result.q_estimated[k],
+            result.v_estimated[k],
+            *references[k],
+            result.disturbance_estimated[k],
+        )
+        for k in range(len(result.t))
     ][:ticks]
 
 
@@ -107,18 +114,18 @@ def run(ticks: int = 12_000, out=None, quiet: bool = False) -> dict:
         "allocation",
     )
     stages = {name: [] for name in names}
-    for q9, v9, q_p, qd_p, qdd_p in inputs:
+    for q9, v9, q_p, qd_p, qdd_p, b in inputs:
         t0 = clock()
         terms = controller.evaluator.tick_terms(q9, v9)
         t1 = clock()
-        u_p, f_u, f, u_phi = controller.chain_loop(terms, q9, v9, q_p, qd_p, qdd_p)
+        u_p, f_u, f, u_phi = controller.chain_loop(terms, q9, v9, q_p, qd_p, qdd_p, b)
         t2 = clock()
-        u_theta = controller.lateral_loop(terms, q9, f)
+        u_theta = controller.lateral_loop(terms, q9, f, b)
         t3 = clock()
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = controller.attitude_filters(q_a_d)
         t4 = clock()
-        u_a, f, tau = controller.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f)
+        u_a, f, tau = controller.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b)
         t5 = clock()
         controller.allocate(terms, f, tau)
         t6 = clock()
