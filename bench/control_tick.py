@@ -120,7 +120,7 @@ def run(ticks: int = 12_000, out=None, quiet: bool = False) -> dict:
         t1 = clock()
         u_p, f_u, f, u_phi = controller.chain_loop(terms, q9, v9, q_p, qd_p, qdd_p, b)
         t2 = clock()
-        u_theta = controller.lateral_loop(terms, q9, f, b)
+        u_theta = controller.lateral_loop(terms, q9, f)
         t3 = clock()
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = controller.attitude_filters(q_a_d)

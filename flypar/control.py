@@ -22,9 +22,11 @@ One tick, at the measured state (q9, v9):
 
 Disturbance cancellation: given the state estimator's estimate ``b`` (9,) of the
 acceleration the model does not explain (:mod:`flypar.estimator`), the chain
-loop asks the model for ``u_p − b_p`` (eq. 22), the attitude loop for
-``u_a − b_a`` (eq. 28) and the lateral loop for ``ẍ_G = −k_px x_G − k_dx ẋ_G − b_x``
-(eq. 20): the inversion then produces ``u`` on the robot the model is not.
+loop asks the model for ``u_p − b_p`` (eq. 22) and the attitude loop for
+``u_a − b_a`` (eq. 28): the inversion then produces ``u`` on the robot the model
+is not. (The lateral loop keeps eq. 20: the tool's unexplained x acceleration is
+not the CoM's, and feeding it back there makes the pitch oscillate on a robot
+whose tool is lighter than its model's.)
 
 Every matrix comes from Pinocchio at the measured state, each tick, through
 :class:`~flypar.evaluator.ModelEvaluator` (the fast twin of :mod:`flypar.dynamics`).
@@ -43,7 +45,7 @@ from .dynamics import total_mass
 from .errors import ParameterError
 from .evaluator import ModelEvaluator
 from .filters import FilteredDerivative
-from .model import PHI1, PHI2, Q_A, Q_P, Robot, X
+from .model import PHI1, PHI2, Q_A, Q_P, Robot
 from .validation import as_vector
 
 
@@ -183,7 +185,7 @@ class CascadeController:
         qdd_p_d = as_vector(qdd_p_desired, 4, "qdd_p_desired")
         terms = self.evaluator.tick_terms(q9, v9)  # Pinocchio, at the measured state
         u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b)
-        u_theta = self.lateral_loop(terms, q9, f, b)
+        u_theta = self.lateral_loop(terms, q9, f)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = self.attitude_filters(q_a_d)
         u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b)
@@ -215,13 +217,10 @@ class CascadeController:
         u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
         return u_p, f_u, f, u_phi
 
-    def lateral_loop(self, terms, q9, f, b=None) -> float:
+    def lateral_loop(self, terms, q9, f) -> float:
         """Eq. (19)-(20), corrected (m_t multiplies): the desired pitch u_θ (rad)."""
         vertical = np.cos(q9[self._rolls]) @ f
-        acceleration = -self._kp_x * terms.x_G - self._kd_x * terms.vx_G
-        if b is not None:
-            acceleration -= b[X]
-        return self._total_mass * acceleration / vertical
+        return self._total_mass * (-self._kp_x * terms.x_G - self._kd_x * terms.vx_G) / vertical
 
     def attitude_filters(self, q_a_d):
         """Filtered first and second time derivatives of q_a^d (§5.1), each (4,)."""

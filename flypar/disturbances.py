@@ -188,7 +188,8 @@ class Wind:
 def external_forces(
     disturbances: Disturbances, t: float, wind: Wind | None = None
 ) -> np.ndarray | None:
-    """The (3, 3) world forces on [tool, drone 1 CoM, drone 2 CoM] at ``t`` (N), or ``None``."""
+    """The (3, 3) world forces on [tool, drone 1 CoM, drone 2 CoM] for the period from ``t``
+    (N), or ``None`` when there are none; draws the wind's next value (:meth:`Wind.step`)."""
     if not disturbances.external:
         return None
     forces = np.zeros((3, 3))

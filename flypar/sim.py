@@ -536,7 +536,7 @@ class _Loop:
     wind: Wind | None
     measurements: list = field(default_factory=list)
 
-    def measure(self, q9: np.ndarray) -> np.ndarray:
+    def measure(self, q9: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The measurement of this tick, and the one the controller sees (after the delay)."""
         q_m = self.sensor.measure(q9)
         delay = self.disturbances.measurement_delay
@@ -677,6 +677,15 @@ def summary_table(summary: dict) -> str:
         f"{summary['scenario']} (window {summary['window_s'][0]:g}–{summary['window_s'][1]:g} s: "
         f"{summary.get('window_reason') or 'the scenario window'})"
     ]
+    differs = summary.get("plant_differs") or {}
+    if differs:
+        changes = ", ".join(f"{name} {model} → {plant}" for name, (model, plant) in differs.items())
+        lines.append(f"plant differs from the model: {changes}")
+    if summary.get("disturbances"):
+        changes = ", ".join(f"{name} = {value}" for name, value in summary["disturbances"].items())
+        lines.append(f"disturbances: {changes}")
+    if summary.get("disturbance_observer") is False:
+        lines.append("disturbance estimation off (the paper's controller)")
     lines.append(f"{'':24s}{'final':>10s}{'RMS':>10s}{'max':>10s}")
     for key, label in (
         ("effector_error_mm", "effector position (mm)"),

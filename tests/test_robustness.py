@@ -385,3 +385,12 @@ def test_errors_cross_process_pools():
     ):
         copy = pickle.loads(pickle.dumps(error))
         assert type(copy) is type(error) and str(copy) == str(error)
+
+
+def test_a_much_lighter_tool_does_not_make_the_pitch_oscillate():
+    """A 0.3 kg tool (−40 %): fed back in the lateral loop, the tool's unexplained x
+    acceleration (which follows θ̈ when the tool swings about the CoM) made the pitch
+    oscillate and the square diverge at 6.6 s; the lateral loop keeps eq. (20)."""
+    result = flypar.simulate("square", plant_params=flypar.RobotParams(effector_mass=0.3))
+    assert result.summary["effector_error_mm"]["rms"] <= 2.0
+    assert result.summary["lateral_x_mm"]["max"] < 3.0
