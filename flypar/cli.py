@@ -380,10 +380,16 @@ def _noise_list(text: str) -> list[float]:
 
 
 def _mismatch(text: str) -> float:
+    """An argparse type: a mismatch fraction, as :func:`flypar.sweep.check_mismatch`."""
+    from .sweep import MISMATCH_MAX, check_mismatch
+
     value = _non_negative(text)
-    if value >= 0.5:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a fraction in [0, 0.5), e.g. 0.1")
-    return value
+    try:
+        return check_mismatch(value)
+    except FlyparError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} must be a fraction in [0, {MISMATCH_MAX:g}), e.g. 0.1"
+        ) from None
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

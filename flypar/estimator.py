@@ -119,13 +119,9 @@ class StateEstimator:
             for k in (Q21, PHI1, PHI2):
                 std[k] = np.hypot(std[k], step / np.sqrt(12.0))
         self.measurement_std = std
-        gains = np.array(
-            [steady_state_gain(dt, std[k], self.settings.process_noise[k]) for k in range(9)]
-        )
-        self.position_gain, self.velocity_gain = gains[:, 0], gains[:, 1]
+        s = self.settings
         self.disturbance_gain: np.ndarray | None = None
-        if self.settings.disturbance_estimation:
-            s = self.settings
+        if s.disturbance_estimation:  # the three-state filter, (q, q̇, b)
             gains = np.array(
                 [
                     steady_state_gain_with_disturbance(
@@ -134,8 +130,10 @@ class StateEstimator:
                     for k in range(9)
                 ]
             )
-            self.position_gain, self.velocity_gain = gains[:, 0], gains[:, 1]
             self.disturbance_gain = gains[:, 2]
+        else:  # the two-state filter, (q, q̇)
+            gains = np.array([steady_state_gain(dt, std[k], s.process_noise[k]) for k in range(9)])
+        self.position_gain, self.velocity_gain = gains[:, 0], gains[:, 1]
         self.q = np.zeros(9)
         self.v = np.zeros(9)
         self.b = np.zeros(9)

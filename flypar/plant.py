@@ -125,7 +125,6 @@ class Plant:
         self._root = slice(0, 6)  # B1's free-flyer in the independent velocity (9,)
         self._drone1_frame = robot.frame_ids["drone1_com"]
         self._external_frames = [robot.frame_ids[name] for name in EXTERNAL_FORCE_POINTS]
-        self._external: np.ndarray | None = None
         self._mixer = Mixer(robot.params)
         self._step = np.zeros(self.model.nv)
         self.saturations: list[Saturation] = []
@@ -213,9 +212,16 @@ class Plant:
                     tau += J[:3].T @ force
         return tau
 
-    def acceleration(self, q: np.ndarray, v: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
-        """Pinocchio's constrained acceleration (15,) at (q, v) under ``wrenches`` (2, 6)."""
-        tau = self.generalized_force(q, wrenches, self._external)
+    def acceleration(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrenches: np.ndarray,
+        external: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Pinocchio's constrained acceleration (15,) at (q, v) under ``wrenches`` (2, 6)
+        and ``external`` (3, 3) world forces (see :meth:`generalized_force`)."""
+        tau = self.generalized_force(q, wrenches, external)
         a = pin.constraintDynamics(
             self.model,
             self.data,
@@ -249,31 +255,31 @@ class Plant:
         rate[root] = eigenpy.PartialPivLU(pin.Jexp6(theta[root])).solve(v_ind[root])
         return rate
 
-    def _advance(self, h: float, wrenches: np.ndarray) -> None:
+    def _advance(self, h: float, wrenches: np.ndarray, external: np.ndarray | None) -> None:
         ind, scheme = self._independent, self.settings.scheme
         q0, v0 = self._q, self._v
         u0 = v0[ind]
-        a1 = self.acceleration(q0, v0, wrenches)[ind]
+        a1 = self.acceleration(q0, v0, wrenches, external)[ind]
         if scheme == "euler":  # semi-implicit: new velocity, then position
             u = u0 + h * a1
             theta = h * u
         elif scheme == "rk2":  # Munthe-Kaas midpoint
             half = 0.5 * h * u0
             q2, v2 = self._stage(q0, half, u0 + 0.5 * h * a1)
-            a2 = self.acceleration(q2, v2, wrenches)[ind]
+            a2 = self.acceleration(q2, v2, wrenches, external)[ind]
             theta = h * self._dexp_inverse(half, v2[ind])
             u = u0 + h * a2
         else:  # RK4, Munthe-Kaas (or naive: no dexp⁻¹ correction)
             naive = scheme == "rk4-naive"
             k1 = u0
             q2, v2 = self._stage(q0, 0.5 * h * k1, u0 + 0.5 * h * a1)
-            a2 = self.acceleration(q2, v2, wrenches)[ind]
+            a2 = self.acceleration(q2, v2, wrenches, external)[ind]
             k2 = v2[ind] if naive else self._dexp_inverse(0.5 * h * k1, v2[ind])
             q3, v3 = self._stage(q0, 0.5 * h * k2, u0 + 0.5 * h * a2)
-            a3 = self.acceleration(q3, v3, wrenches)[ind]
+            a3 = self.acceleration(q3, v3, wrenches, external)[ind]
             k3 = v3[ind] if naive else self._dexp_inverse(0.5 * h * k2, v3[ind])
             q4, v4 = self._stage(q0, h * k3, u0 + h * a3)
-            a4 = self.acceleration(q4, v4, wrenches)[ind]
+            a4 = self.acceleration(q4, v4, wrenches, external)[ind]
             k4 = v4[ind] if naive else self._dexp_inverse(h * k3, v4[ind])
             theta = h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
             u = u0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
@@ -330,17 +336,18 @@ class Plant:
             w = np.asarray(wrenches, dtype=float)
             if w.shape != (2, 6) or not np.all(np.isfinite(w)):
                 raise InputError(f"wrenches must be a finite (2, 6) array, got shape {w.shape}")
-        self._external = None
+        external = None
         if external_forces is not None:
             external = np.asarray(external_forces, dtype=float)
             if external.shape != (3, 3) or not np.all(np.isfinite(external)):
                 raise InputError(
                     f"external_forces must be a finite (3, 3) array (N), got {external_forces!r}"
                 )
-            self._external = external if external.any() else None
+            if not external.any():
+                external = None  # the path without Jacobians of the points, as with no forces
         h = self.settings.dt / self.settings.substeps
         for _ in range(self.settings.substeps):
-            self._advance(h, w)
+            self._advance(h, w, external)
         self._residual = residual = self.robot.unchecked_residual(self._q)
         if residual > RESIDUAL_BOUND:
             raise SimulationError(

@@ -20,6 +20,7 @@ import dataclasses
 import json
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -410,6 +411,7 @@ def simulate(
         plant_params = _resolve_params(plant_params, "plant_params")
         if plant_params != robot.params:
             plant_robot = load_robot(plant_params)
+    different_plant = None if plant_robot is robot else plant_robot.params
     settings = controller or ControllerSettings(
         gains=gains or Gains(),
         perturbation_compensation=perturbation_compensation,
@@ -427,7 +429,7 @@ def simulate(
     check_trajectory(robot, trajectory, options.duration, start_q9[list(Q_P)])
     poses = np.vstack([start_q9[list(Q_P)], trajectory.waypoints])
     check_flyable(robot, poses)
-    if plant_robot is not robot:
+    if different_plant is not None:
         check_flyable(plant_robot, poses)
     plant = Plant(plant_robot, dt=options.dt, rotor_time_constant=disturbances.rotor_time_constant)
     plant.reset(start_q9)
@@ -477,7 +479,7 @@ def simulate(
                 clipped = loop.cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
                 log["rotor_forces"][k] = clipped
                 log["rotor_forces_applied"][k] = (
-                    clipped if plant.rotor_lag is None else (plant.rotor_lag.forces)
+                    clipped if plant.rotor_lag is None else plant.rotor_lag.forces
                 )
                 log["external_forces"][k] = log["external_forces"][k - 1] if k else 0.0
             if failure is not None:
@@ -496,7 +498,7 @@ def simulate(
             partial = Result(
                 options=options,
                 params=robot.params,
-                plant_params=None if plant_robot is robot else plant_robot.params,
+                plant_params=different_plant,
                 trajectory=trajectory,
                 **{name: column[:rows] for name, column in log.items()},
             )
@@ -512,7 +514,7 @@ def simulate(
     result = Result(
         options=options,
         params=robot.params,
-        plant_params=None if plant_robot is robot else plant_robot.params,
+        plant_params=different_plant,
         trajectory=trajectory,
         **log,
     )
@@ -534,18 +536,18 @@ class _Loop:
     cascade: CascadeController
     disturbances: Disturbances
     wind: Wind | None
-    measurements: list = field(default_factory=list)
+    measurements: deque = field(init=False)
+    """The last ``measurement_delay + 1`` measurements, oldest first."""
+
+    def __post_init__(self) -> None:
+        self.measurements = deque(maxlen=self.disturbances.measurement_delay + 1)
 
     def measure(self, q9: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The measurement of this tick, and the one the controller sees (after the delay)."""
+        """The measurement of this tick, and the one the controller sees (after the delay;
+        the first measurement until there is one that old)."""
         q_m = self.sensor.measure(q9)
-        delay = self.disturbances.measurement_delay
-        if delay == 0:
-            return q_m, q_m
         self.measurements.append(q_m)
-        seen = self.measurements[max(0, len(self.measurements) - 1 - delay)]
-        del self.measurements[: max(0, len(self.measurements) - 1 - delay)]
-        return q_m, seen
+        return q_m, self.measurements[0]
 
 
 def _run_tick(k, options, plant, loop, trajectory, log):

@@ -138,7 +138,6 @@ def run_one(
     (:func:`mismatched_params`, seeded by ``seed``) and the row keeps them.
     """
     from .control import Gains
-    from .disturbances import Disturbances
     from .sim import simulate
 
     started = time.perf_counter()
@@ -512,8 +511,8 @@ def sweep(
         (folder / "sweep.json").write_text(json.dumps(config, indent=2) + "\n")
         appending = resume and (folder / "runs.csv").exists()
         runs_file = (folder / "runs.csv").open("a" if appending else "w", newline="")
-        fields = RUN_FIELDS + (tuple(plant_columns(RobotParams())) if mismatch > 0 else ())
-        writer = csv.DictWriter(runs_file, fieldnames=fields)
+        columns = RUN_FIELDS + (tuple(plant_columns(RobotParams())) if mismatch > 0 else ())
+        writer = csv.DictWriter(runs_file, fieldnames=columns)
         if not appending:
             writer.writeheader()
     bar = None

@@ -297,13 +297,13 @@ def test_a_nan_in_the_plant_stops_the_run_with_the_log_up_to_it(robot_r, monkeyp
     real_advance = Plant._advance
     calls = {"n": 0}
 
-    def advance_then_nan(self, h, wrenches):
+    def advance_then_nan(self, h, wrenches, external):
         calls["n"] += 1
         if calls["n"] == 250:
             self._v = self._v * np.nan  # a state gone bad, as a singular solve would leave it
             self._q = self._q * np.nan
             raise flypar.SimulationError("the plant's state became NaN or infinite", self.time)
-        real_advance(self, h, wrenches)
+        real_advance(self, h, wrenches, external)
 
     monkeypatch.setattr(Plant, "_advance", advance_then_nan)
     with pytest.raises(DivergenceError, match="NaN") as info:
