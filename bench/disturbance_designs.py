@@ -40,10 +40,10 @@ class IntegralCascade(CascadeController):
         self._kp_p, self._kd_p, self._ki_p = 3 * g.chain**2, 3 * g.chain, g.chain**3
         self._integral_p = np.zeros(4)
 
-    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b=None):
+    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b=None, F=None):
         self._integral_p += self.settings.dt * (q9[self._q_p] - q_p_d)
         return super().chain_loop(
-            terms, q9, v9, q_p_d, qd_p_d, qdd_p_d - self._ki_p * self._integral_p, b
+            terms, q9, v9, q_p_d, qd_p_d, qdd_p_d - self._ki_p * self._integral_p, b, F
         )
 
 

@@ -60,6 +60,26 @@ class Mixer:
         body = np.array([[f[0], tau[0], tau[1], tau[2]], [f[1], tau[3], tau[4], tau[5]]])
         return (body @ self.inverse.T).ravel()
 
+    def keep_torques(self, rotor_forces: np.ndarray) -> np.ndarray:
+        """The rotor forces (8,) with each drone's four shifted by one amount so that they
+        fit the limits if they can: the torques are kept, the thrust gives way.
+
+        A drone whose four forces span more than the limits' range keeps the shift
+        that centres them (the clipping then cuts both ends).
+        """
+        low, high = self.limits
+        shifted = np.array(rotor_forces, dtype=float)
+        for drone in (slice(0, 4), slice(4, 8)):
+            f = shifted[drone]
+            top, bottom = f.max(), f.min()
+            if top - bottom > high - low:
+                f += 0.5 * (high + low) - 0.5 * (top + bottom)
+            elif top > high:
+                f -= top - high
+            elif bottom < low:
+                f += low - bottom
+        return shifted
+
     def clip(self, rotor_forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(applied, excess) (8,) each: the forces clipped to the limits, and what was cut."""
         applied = np.clip(rotor_forces, *self.limits)

@@ -199,3 +199,105 @@ def summary_window(
     if end < full[1]:
         reason += f", cut at the run's end (it runs {full[0]:g}–{full[1]:g} s)"
     return (start, end), reason
+
+
+#: Sampling period (s) of the clearance check along a planned motion.
+CLEARANCE_PERIOD = 0.02
+
+
+def planned_poses(trajectory: Trajectory, duration: float) -> list[tuple[float, np.ndarray, float]]:
+    """(t, q_p (4,), normal force 0) along a trajectory, every :data:`CLEARANCE_PERIOD` s."""
+    times = np.arange(0.0, duration + 0.5 * CLEARANCE_PERIOD, CLEARANCE_PERIOD)
+    return [(float(t), trajectory(float(t))[0], 0.0) for t in times]
+
+
+def check_clearance(robot: Robot, poses, walls, tool_force_normal=None) -> dict[str, float]:
+    """Refuse a planned motion that brings a link, a drone or its rotor disc into a wall's solid.
+
+    ``poses`` are (t, q_p (4,), F) triples: at each the drones sit at the rolls of
+    the static hover that holds q_p while the tool pushes with F (N) along
+    ``tool_force_normal`` (3,) (the wall pushing back). Returns the smallest
+    clearance (m) of each body over the motion.
+
+    Raises
+    ------
+    TrajectoryError
+        With the time, the body and its clearance (negative: how deep it would be).
+    """
+    from .contact import robot_clearance
+    from .equilibrium import hover_equilibrium
+
+    smallest: dict[str, float] = {}
+    for t, q_p, force in poses:
+        push = None if tool_force_normal is None or force == 0.0 else force * tool_force_normal
+        q9 = hover_equilibrium(robot, q_p, tool_force=push).q9
+        for body, clearance in robot_clearance(robot, q9, walls).items():
+            smallest[body] = min(smallest.get(body, math.inf), clearance)
+            if clearance < 0.0:
+                what = body.replace("drone", "drone ").replace("link", "link ")
+                if body.startswith("drone"):
+                    what += " (its rotor disc)"
+                raise TrajectoryError(
+                    f"{what} would enter a wall's solid at t = {t:.2f} s: clearance "
+                    f"{clearance * 1e3:.1f} mm (the chain at y = {q_p[0]:.3f} m, z = "
+                    f"{q_p[1]:.3f} m, φ = {math.degrees(q_p[2]):.1f}°, q21 = "
+                    f"{math.degrees(q_p[3]):.1f}°)",
+                    t,
+                    clearance,
+                )
+    return smallest
+
+
+def check_start_clear(robot: Robot, start_q9: np.ndarray, walls) -> None:
+    """Refuse walls that the start pose already penetrates (the tool, or any other body)."""
+    from .contact import robot_clearance
+
+    for k, wall in enumerate(walls):
+        depth = wall.penetration(start_q9[:3])
+        if depth >= 0.0:
+            raise ParameterError(
+                f"environment[{k}]",
+                wall,
+                f"the tool's start position {tuple(np.round(start_q9[:3], 4))} m is "
+                f"{depth * 1e3:.1f} mm behind the wall's face: the start pose penetrates it",
+            )
+    for body, clearance in robot_clearance(robot, start_q9, walls).items():
+        if clearance < 0.0:
+            raise ParameterError(
+                "environment",
+                walls,
+                f"{body} starts {-clearance * 1e3:.1f} mm inside a wall's solid",
+            )
+
+
+def check_push(robot: Robot, task) -> dict[str, float]:
+    """Refuse a push the robot cannot do: a force beyond its capability, or a collision.
+
+    The capability (:func:`flypar.capability.force_capability`) along the push's
+    normal is taken at the start and at the end of the slide; the clearance of
+    the links and drones is checked along the whole plan. Returns the clearances (m).
+
+    Raises
+    ------
+    ParameterError
+        On ``force`` when it exceeds the capability (given in the message).
+    TrajectoryError
+        When a link, a drone or a rotor disc would enter the block.
+    """
+    from .capability import force_capability
+
+    plan = task.plan
+    poses = task.planned_poses(CLEARANCE_PERIOD)
+    contact = [q for _, q, force in poses if force > 0.0]
+    ends = [contact[0], contact[-1]]
+    capability = min(force_capability(robot, q_p, task.n_in) for q_p in ends)
+    if plan.force > capability:
+        raise ParameterError(
+            "force",
+            plan.force,
+            f"the robot can push at most {capability:.3f} N along the wall's normal at the "
+            f"contact pose (φ = {math.degrees(plan.phi):.0f}°, q21 = "
+            f"{math.degrees(plan.q21):.0f}°) with its rotors within "
+            f"[{robot.params.rotor_force_min:g}, {robot.params.rotor_force_max:g}] N",
+        )
+    return check_clearance(robot, poses, (task.wall,), tool_force_normal=task.wall.n)

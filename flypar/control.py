@@ -28,6 +28,16 @@ is not. (The lateral loop keeps eq. 20: the tool's unexplained x acceleration is
 not the CoM's, and feeding it back there makes the pitch oscillate on a robot
 whose tool is lighter than its model's.)
 
+Force/position control (:class:`ContactReference`, given while the tool is in
+contact): along the wall's normal the chain loop regulates the contact force,
+along the wall it keeps tracking q_p^d. The force the environment applies to the
+tool, ``F`` (3,), enters the inversion as a known generalized force: its q9
+components are ``[F; 0]`` (the tool's position is q9's first three coordinates),
+so eq. (11) gains ``− J_p⁻ᵀ [F_y, F_z, 0, 0]`` (from eq. 7) and eq. (28) ``− M_inv,a [F; 0]``.
+Along the normal that force is the one the controller wants (the desired force
+plus the force loop, :class:`InteractionSettings`); along the wall it is the one
+measured (friction, cancelled).
+
 Every matrix comes from Pinocchio at the measured state, each tick, through
 :class:`~flypar.evaluator.ModelEvaluator` (the fast twin of :mod:`flypar.dynamics`).
 """
@@ -91,6 +101,78 @@ class Gains(TomlSettings):
         return np.array([kp_yp, kp_yp, kp_r, kp_r]), np.array([kd_yp, kd_yp, kd_r, kd_r])
 
 
+#: Force/position control modes of the chain loop in contact.
+INTERACTION_MODES = ("force", "impedance")
+
+
+@dataclass(frozen=True)
+class InteractionSettings:
+    """How the chain loop regulates the contact force along the wall's normal.
+
+    Along the normal the tool's motion is a velocity loop,
+    ``u_n = −normal_damping (ṗ_n − v_a − admittance · e)`` with ``e = F_d − F`` the
+    error of the measured normal force and ``v_a`` the reference's approach speed:
+    before the touch it moves the tool in, in contact it damps the motion.
+    ``"force"`` (direct force control) adds the push ``F_d + force_gain · e +
+    force_integral · ∫e`` (the integral runs in contact only, bounded by
+    ``integral_limit``). ``"impedance"`` makes the tool, from the touch on, a spring
+    of ``impedance_stiffness`` and a damper of ``impedance_damping`` about a set point
+    ``F_d / K`` behind the point of touch, without force feedback.
+    """
+
+    mode: str = "force"
+    normal_damping: float = 3.0
+    """Gain (1/s) of the normal velocity loop (above ≈ 8/s it meets the drones' roll lag)."""
+    admittance: float = 5e-3
+    """Speed (m/s) per newton of force error of that loop's reference (m/(N·s))."""
+    force_gain: float = 0.0
+    """Proportional force feedback (dimensionless), force mode."""
+    force_integral: float = 1.5
+    """Integral action on the force error (1/s), force mode."""
+    integral_limit: float = 10.0
+    """Bound (N) on the integral term (anti-windup)."""
+    impedance_stiffness: float = 100.0
+    """K (N/m), impedance mode."""
+    impedance_damping: float = 40.0
+    """D (N·s/m), impedance mode."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in INTERACTION_MODES:
+            raise ParameterError("mode", self.mode, f"must be one of {INTERACTION_MODES}")
+        for name in (
+            "normal_damping",
+            "admittance",
+            "force_gain",
+            "force_integral",
+            "integral_limit",
+            "impedance_stiffness",
+            "impedance_damping",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(name, value, "must be a number")
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ParameterError(name, value, "must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class ContactReference:
+    """What the chain loop needs at one tick of force/position control.
+
+    normal : (3,) unit vector into the wall (the direction the tool pushes along).
+    force_desired : the normal force to apply (N, ≥ 0, pushing into the wall).
+    touch : (3,) where the tool touched the wall (m), the impedance's reference;
+        ``None`` before the touch (the tool then moves in, pushing nothing).
+    approach_speed : the speed (m/s) towards the wall the normal velocity loop adds
+        to its reference (the approach before the touch, fading out after it).
+    """
+
+    normal: np.ndarray
+    force_desired: float
+    touch: np.ndarray | None = None
+    approach_speed: float = 0.0
+
+
 @dataclass(frozen=True)
 class ControllerSettings:
     """Everything that tunes the cascade.
@@ -106,6 +188,12 @@ class ControllerSettings:
     derivative_cutoff_hz: float = 2.0
     dt: float = 1e-3
     """Control period (s)."""
+    interaction: InteractionSettings = field(default_factory=InteractionSettings)
+    """Force/position control in contact."""
+    keep_torques: bool = False
+    """When a drone's four rotor forces do not fit the limits, shift them all by one
+    amount: the drone keeps its torques (its attitude) and gives up thrust. Off: each
+    rotor is clipped by the plant (the paper's). The push scenario turns it on."""
 
 
 @dataclass(frozen=True)
@@ -133,7 +221,11 @@ class ControlOutput:
     com: np.ndarray
     """(2,) x_G (m) and ẋ_G (m/s)."""
     predicted_acceleration: np.ndarray
-    """(9,) q̈9 the model predicts under the rotor forces clipped to their limits (eq. 15)."""
+    """(9,) q̈9 the model predicts under the rotor forces clipped to their limits (eq. 15)
+    and the measured contact force (when a force sensor measures it)."""
+    contact_force: np.ndarray | None = None
+    """(3,) the environment's force on the tool as the controller saw it (measured, or
+    estimated from ``b``); ``None`` out of contact."""
 
 
 class CascadeController:
@@ -153,14 +245,20 @@ class CascadeController:
         self.mixer = Mixer(robot.params)
         self._q_p, self._q_a, self._rolls = list(Q_P), list(Q_A), [PHI1, PHI2]
         self._fy, self._fz = [0, 2], [1, 3]  # rows of f_u: each drone's y and z force
+        self._E_tool = np.eye(9)[:, :3]  # q9's tool position columns
         self._attitude_derivative = FilteredDerivative(
             s.derivative_filter_order, s.derivative_cutoff_hz, s.dt, 4, second=True
         )
         self._started = False
+        self._force_integral = 0.0
+        self._in_contact = False
+        self._terms = None
 
     def reset(self) -> None:
         """Forget the filters' history (the next tick starts them at rest)."""
         self._started = False
+        self._force_integral = 0.0
+        self._in_contact = False
 
     def step(
         self,
@@ -170,12 +268,19 @@ class CascadeController:
         qd_p_desired: ArrayLike,
         qdd_p_desired: ArrayLike,
         disturbance: ArrayLike | None = None,
+        contact: ContactReference | None = None,
+        tool_force: ArrayLike | None = None,
     ) -> ControlOutput:
         """One tick at the measured ``q9``, ``v9`` (9,) towards q_p^d and its derivatives (4,).
 
         ``disturbance`` (9,) is the estimated acceleration the model does not explain
         (m/s², rad/s²; :attr:`StateEstimator.b`), cancelled in the dynamic inversion;
-        ``None``: none (the paper's controller).
+        ``None``: none (the paper's controller). ``contact``: force/position control
+        along its normal (``None``: position control). ``tool_force`` (3,): the force
+        the environment applies to the tool (N, world) as a force sensor measures it;
+        the model's prediction includes it, and the inversion cancels it (along the
+        wall only, in force/position control). Without it the force is estimated
+        from ``disturbance`` in force/position control.
         """
         b = None if disturbance is None else as_vector(disturbance, 9, "disturbance")
         q9 = as_vector(q9, 9, "q9")
@@ -183,13 +288,23 @@ class CascadeController:
         q_p_d = as_vector(q_p_desired, 4, "q_p_desired")
         qd_p_d = as_vector(qd_p_desired, 4, "qd_p_desired")
         qdd_p_d = as_vector(qdd_p_desired, 4, "qdd_p_desired")
-        terms = self.evaluator.tick_terms(q9, v9)  # Pinocchio, at the measured state
-        u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b)
+        terms = self._terms = self.evaluator.tick_terms(q9, v9)  # Pinocchio, at the measured state
+        F_known = None if tool_force is None else as_vector(tool_force, 3, "tool_force")
+        F_inv, F_seen = F_known, None
+        if contact is None:
+            self._in_contact = False
+            u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b, F_inv)
+        else:  # force/position control: the normal part of u_p and of the tool's force replaced
+            u_p = self.chain_feedback(q9, v9, q_p_d, qd_p_d, qdd_p_d)
+            b, F_seen, F_inv, u_p[:2] = self.interaction(
+                terms, q9, v9, u_p[:2], b, F_known, contact
+            )
+            f_u, f, u_phi = self.chain_forces(terms, q9, u_p, b, F_inv)
         u_theta = self.lateral_loop(terms, q9, f)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = self.attitude_filters(q_a_d)
-        u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b)
-        rotor_forces, predicted = self.allocate(terms, f, tau)
+        u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b, F_inv)
+        rotor_forces, predicted = self.allocate(terms, f, tau, F_known, self.settings.keep_torques)
         return ControlOutput(
             rotor_forces=rotor_forces,
             thrusts=f,
@@ -202,20 +317,90 @@ class CascadeController:
             chain_forces=f_u,
             com=np.array([terms.x_G, terms.vx_G]),
             predicted_acceleration=predicted,
+            contact_force=F_seen,
         )
 
     # -- the stages of one tick (unchecked; called by step) ------------------
-    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b=None):
+    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b=None, F=None):
         """Eq. (21), (22), (25): (u_p (4,), f_u (4,), thrusts f (2,), desired rolls (2,))."""
+        u_p = self.chain_feedback(q9, v9, q_p_d, qd_p_d, qdd_p_d)
+        return (u_p, *self.chain_forces(terms, q9, u_p, b, F))
+
+    def chain_feedback(self, q9, v9, q_p_d, qd_p_d, qdd_p_d):
+        """Eq. (21): the auxiliary input u_p (4,) of the chain."""
         e_p = q9[self._q_p] - q_p_d
         ed_p = v9[self._q_p] - qd_p_d
-        u_p = qdd_p_d - self._kp_p * e_p - self._kd_p * ed_p  # eq. (21)
+        return qdd_p_d - self._kp_p * e_p - self._kd_p * ed_p  # eq. (21)
+
+    def chain_forces(self, terms, q9, u_p, b=None, F=None):
+        """Eq. (22), (25): f_u (4,), thrusts f (2,) and desired rolls (2,) giving the chain
+        ``u_p``; ``F`` (3,) a known force (N, world) of the environment on the tool."""
         asked = u_p if b is None else u_p - b[self._q_p]  # the model's share of u_p
         f_u = terms.M_t @ asked + terms.c_t  # eq. (22), lower line
+        if F is not None:  # eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
+            f_u = f_u - terms.J_pT_lu.solve(np.array([F[1], F[2], 0.0, 0.0]))
         rolls = q9[self._rolls]
         f = -np.sin(rolls) * f_u[self._fy] + np.cos(rolls) * f_u[self._fz]  # eq. (22)
         u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
-        return u_p, f_u, f, u_phi
+        return f_u, f, u_phi
+
+    # -- force/position control ---------------------------------------------
+    def interaction(self, terms, q9, v9, u_tool, b, F_measured, contact: ContactReference):
+        """Force/position control along ``contact.normal`` at one tick.
+
+        Returns ``(b, F_seen, F_inv, u_tool)``: the disturbance estimate left to
+        cancel; the environment's force on the tool as measured, or estimated from
+        ``b`` (3,); the force the inversion balances (3,): the one seen along the
+        wall, the one wanted across it; and the tool's (y, z) acceleration (2,),
+        the position loop's along the wall, the force loop's across it.
+
+        Without a measured force, the normal force is the normal part of the
+        tool's unexplained force ``Λ b_tool`` and the friction is left in ``b``,
+        cancelled with the estimate's lag (docs/control.md: on a wall with friction
+        the slide then oscillates).
+        """
+        s = self.settings.interaction
+        n = contact.normal
+        n_yz = n[1:]
+        if F_measured is not None:
+            F_seen = F_measured
+        else:  # the normal part of the tool's unexplained force, Λ b_tool
+            F_seen = np.zeros(3) if b is None else self.unexplained_tool_force(b, terms)
+            F_seen = (F_seen @ n) * n
+        if b is not None:  # b's normal part at the tool: regulated by the force loop, not cancelled
+            E_F = np.zeros(9)
+            E_F[:3] = (self.unexplained_tool_force(b, terms) @ n) * n
+            b = b - terms.M_llt.solve(E_F)
+        speed = float(v9[1:3] @ n_yz)  # of the tool towards the wall (m/s)
+        along = u_tool - (u_tool @ n_yz) * n_yz
+        error = contact.force_desired + float(F_seen @ n)  # F_d − the normal force
+        u_normal = -s.normal_damping * (speed - contact.approach_speed - s.admittance * error)
+        if contact.touch is None:  # before the touch: move in, push nothing
+            self._in_contact = False
+            push = 0.0
+        elif s.mode == "force":
+            if not self._in_contact:  # the touch: start the integral afresh
+                self._in_contact = True
+                self._force_integral = 0.0
+            integral = self._force_integral + s.force_integral * error * self.settings.dt
+            self._force_integral = min(s.integral_limit, max(-s.integral_limit, integral))
+            push = contact.force_desired + s.force_gain * error + self._force_integral
+        else:  # impedance about a set point F_d / K behind the touch
+            self._in_contact = True
+            depth = float((q9[:3] - contact.touch) @ n)
+            push = contact.force_desired - s.impedance_stiffness * depth
+            push -= s.impedance_damping * speed
+            u_normal = 0.0
+        F_inv = F_seen - (F_seen @ n) * n - push * n
+        return b, F_seen, F_inv, along + u_normal * n_yz
+
+    def unexplained_tool_force(self, b: np.ndarray, terms=None) -> np.ndarray:
+        """Λ b_tool (3,) (N): the force at the tool that would explain ``b``'s tool part,
+        with Λ = ((M⁻¹)_tool)⁻¹ the tool's apparent inertia (at the last tick's state
+        unless ``terms`` are given)."""
+        terms = self._terms if terms is None else terms
+        M_inv_tool = terms.M_llt.solve(self._E_tool)[:3]
+        return np.linalg.solve(M_inv_tool, b[:3])
 
     def lateral_loop(self, terms, q9, f) -> float:
         """Eq. (19)-(20), corrected (m_t multiplies): the desired pitch u_θ (rad)."""
@@ -229,21 +414,31 @@ class CascadeController:
             self._started = True
         return self._attitude_derivative(q_a_d)
 
-    def attitude_loop(self, terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b=None):
-        """Eq. (27), (29), (28): (u_a (4,), thrusts f (2,), torques τ (6,))."""
+    def attitude_loop(self, terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b=None, F=None):
+        """Eq. (27), (29), (28): (u_a (4,), thrusts f (2,), torques τ (6,)); ``F`` (3,) a
+        known force (N, world) of the environment on the tool."""
         e_a = q9[self._q_a] - q_a_d
         ed_a = v9[self._q_a] - qd_a_d
         u_a = qdd_a_d - self._kp_a * e_a - self._kd_a * ed_a  # eq. (27)
         asked = u_a if b is None else u_a - b[self._q_a]  # the model's share of u_a
         if self.settings.perturbation_compensation:  # eq. (29), the rolls the model is asked for
             f = f + self._drone_mass * self._offsets * asked[2:]
-        rhs = asked + terms.M_inv_a @ (terms.c - terms.J_f.T @ f)
+        generalized = terms.c - terms.J_f.T @ f
+        if F is not None:
+            generalized[:3] -= F
+        rhs = asked + terms.M_inv_a @ generalized
         return u_a, f, terms.A_tau_pinv @ rhs  # eq. (28), minimum-norm
 
-    def allocate(self, terms, f, tau):
+    def allocate(self, terms, f, tau, F=None, keep_torques=False):
         """Rotor forces (8,) of (f, τ) by the mixer's inverse, and the model's q̈9 (9,)
-        under those forces clipped to the limits (eq. 15), for the state estimator."""
+        under those forces clipped to the limits (eq. 15) and the known tool force ``F``
+        (3,), for the state estimator. With ``keep_torques`` a drone beyond its rotor
+        limits gives up thrust, not torque (:meth:`Mixer.keep_torques`)."""
         rotor_forces = self.mixer.rotor_forces(f, tau)
+        if keep_torques:
+            rotor_forces = self.mixer.keep_torques(rotor_forces)
         wrench = self.mixer.wrenches(self.mixer.clip(rotor_forces)[0])
         generalized = terms.J_f.T @ wrench[:, 2] + terms.J_tau.T @ wrench[:, 3:].ravel()
+        if F is not None:
+            generalized[:3] += F
         return rotor_forces, terms.M_llt.solve(generalized - terms.c)

@@ -44,6 +44,8 @@ class TickTerms:
     """(6, 4) minimum-norm pseudo-inverse ``A_τᵀ (A_τ A_τᵀ)⁻¹`` (eq. 28)."""
     M_llt: eigenpy.LLT
     """Cholesky factorisation of M (9, 9), eq. (14): ``M_llt.solve(b)`` is M⁻¹ b."""
+    J_pT_lu: eigenpy.PartialPivLU
+    """LU factorisation of J_pᵀ (4, 4), eq. (2): ``J_pT_lu.solve(Q)`` is J_p⁻ᵀ Q (eq. 7)."""
     x_G: float
     """CoM along x (m)."""
     vx_G: float
@@ -176,7 +178,7 @@ class ModelEvaluator:
         ]
         M_p = self._mass_matrix(self.chain_model, self.chain_data, S_p)
         c_p = S_p.T @ pin.rnea(self.chain_model, self.chain_data, self.q, self.v, self.a)
-        lu = eigenpy.PartialPivLU(J_p.T)
+        lu = self._J_pT_lu = eigenpy.PartialPivLU(J_p.T)
         M_t = lu.solve(M_p) + self._drone_mass * J_p  # eq. (11)
         c_t = lu.solve(c_p) + self._drone_mass * (drift - self._gravity4)
         return M_t, c_t
@@ -210,6 +212,7 @@ class ModelEvaluator:
             A_tau=A_tau,
             A_tau_pinv=A_tau_pinv,
             M_llt=self._llt9,
+            J_pT_lu=self._J_pT_lu,
             x_G=float(data.com[0][0]),
             vx_G=float(data.vcom[0][0]),
         )

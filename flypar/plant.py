@@ -29,6 +29,9 @@ Inputs
     reported, then optionally lagged (:class:`~flypar.disturbances.RotorLag`); or the
     two body wrenches directly (no limits). External forces in the world frame at
     the tool and at the drones' CoMs (:mod:`flypar.disturbances`) can be added.
+Contact
+    Walls (:class:`~flypar.contact.Wall`) push on the tool by their contact law,
+    evaluated at the tool's position and velocity at every Runge–Kutta stage.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .allocation import Mixer, Saturation
+from .contact import check_walls, contact_force
 from .disturbances import EXTERNAL_FORCE_POINTS, RotorLag
 from .errors import InputError, SimulationError
 from .model import Robot
@@ -90,6 +94,8 @@ class Plant:
     rotor_time_constant : float
         Time constant (s) of the rotors' first-order lag behind their clipped
         command; 0 (the default): the rotors give what they are asked at once.
+    environment : sequence of Wall, optional
+        Walls the tool touches (:mod:`flypar.contact`); none by default.
 
     Examples
     --------
@@ -108,8 +114,10 @@ class Plant:
         substeps: int = DEFAULT_SUBSTEPS,
         scheme: str = "rk4",
         rotor_time_constant: float = 0.0,
+        environment=None,
     ) -> None:
         self.settings = PlantSettings(dt, substeps, scheme)
+        self.environment = check_walls(environment)
         self.rotor_lag = RotorLag(rotor_time_constant, dt) if rotor_time_constant > 0 else None
         self.robot = robot
         self.model = robot.model
@@ -125,6 +133,7 @@ class Plant:
         self._root = slice(0, 6)  # B1's free-flyer in the independent velocity (9,)
         self._drone1_frame = robot.frame_ids["drone1_com"]
         self._external_frames = [robot.frame_ids[name] for name in EXTERNAL_FORCE_POINTS]
+        self._tool_frame = robot.frame_ids["tool"]
         self._mixer = Mixer(robot.params)
         self._step = np.zeros(self.model.nv)
         self.saturations: list[Saturation] = []
@@ -186,6 +195,20 @@ class Plant:
         """Loop-closure error of the current state (m, rad)."""
         return self._residual
 
+    def contact_force(self) -> np.ndarray:
+        """The force (3,) (N, world) the walls apply to the tool in the current state."""
+        if not self.environment:
+            return np.zeros(3)
+        pin.computeJointJacobians(self.model, self.data, self._q)
+        return self._contact(self._v)[0]
+
+    def _contact(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The walls' force (3,) on the tool and the tool's world-aligned linear Jacobian
+        (3, 15); needs the joint Jacobians of the state in ``data``."""
+        position = pin.updateFramePlacement(self.model, self.data, self._tool_frame).translation
+        J = pin.getFrameJacobian(self.model, self.data, self._tool_frame, WORLD_ALIGNED)[:3]
+        return contact_force(self.environment, position, J @ v), J
+
     @property
     def energy(self) -> float:
         """Total mechanical energy, kinetic plus gravitational (J)."""
@@ -194,17 +217,26 @@ class Plant:
 
     # -- dynamics -------------------------------------------------------------
     def generalized_force(
-        self, q: np.ndarray, wrenches: np.ndarray, external: np.ndarray | None = None
+        self,
+        q: np.ndarray,
+        wrenches: np.ndarray,
+        external: np.ndarray | None = None,
+        v: np.ndarray | None = None,
     ) -> np.ndarray:
         """τ (15,) of the drones' body wrenches (2, 6) at their CoMs, in their body frames,
-        plus that of ``external`` (3, 3) world forces (N) at the tool and the drones' CoMs."""
-        if external is None:
+        plus that of ``external`` (3, 3) world forces (N) at the tool and the drones' CoMs,
+        plus that of the walls' contact force at the tool (at velocity ``v`` (15,))."""
+        if external is None and not self.environment:
             J_G1 = pin.computeFrameJacobian(self.model, self.data, q, self._drone1_frame, LOCAL)
         else:
             pin.computeJointJacobians(self.model, self.data, q)
             J_G1 = pin.getFrameJacobian(self.model, self.data, self._drone1_frame, LOCAL)
         tau = J_G1.T @ wrenches[0]
         tau[self._ff2] += wrenches[1]  # drone 2's free-flyer frame is its CoM frame
+        if self.environment:
+            force, J = self._contact(v)
+            if force.any():
+                tau += J.T @ force
         if external is not None:
             for frame, force in zip(self._external_frames, external, strict=True):
                 if force.any():
@@ -219,9 +251,9 @@ class Plant:
         wrenches: np.ndarray,
         external: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Pinocchio's constrained acceleration (15,) at (q, v) under ``wrenches`` (2, 6)
-        and ``external`` (3, 3) world forces (see :meth:`generalized_force`)."""
-        tau = self.generalized_force(q, wrenches, external)
+        """Pinocchio's constrained acceleration (15,) at (q, v) under ``wrenches`` (2, 6),
+        ``external`` (3, 3) world forces and the walls' contact (see :meth:`generalized_force`)."""
+        tau = self.generalized_force(q, wrenches, external, v)
         a = pin.constraintDynamics(
             self.model,
             self.data,

@@ -5,6 +5,11 @@ by encoders of ``encoder_counts`` counts per turn, then every coordinate gets a
 uniform noise in ``[−noise, noise]`` (m or rad), drawn from a generator seeded
 with ``seed``. With ``noise = 0`` and ``encoder_counts = None`` the measurement is
 exact. Velocities are never measured: :mod:`flypar.estimator` estimates them.
+
+In runs with walls, a force sensor at the tool (``force_sensor``, on by default)
+measures the force the environment applies to the tool (world frame) with a
+uniform noise of half-width ``force_noise`` (N) on each axis, drawn from its own
+seeded stream (so the pose noise is the same with or without it).
 """
 
 from __future__ import annotations
@@ -30,8 +35,23 @@ class SensorSettings:
     """Counts per turn of the joint encoders; ``None`` for no quantisation."""
     seed: int = 0
     """Seed of the noise generator: the same seed gives the same noise."""
+    force_sensor: bool = True
+    """Whether a force sensor at the tool measures the contact force (runs with walls);
+    without it the controller estimates that force from its disturbance estimate."""
+    force_noise: float = 0.05
+    """Half-width of the uniform noise of the force sensor on each axis (N)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.force_sensor, bool):
+            raise InputError(f"force_sensor must be True or False, got {self.force_sensor!r}")
+        if not (
+            isinstance(self.force_noise, (int, float))
+            and np.isfinite(self.force_noise)
+            and self.force_noise >= 0.0
+        ):
+            raise InputError(
+                f"force_noise must be a non-negative number (N), got {self.force_noise!r}"
+            )
         if not (np.isfinite(self.noise) and self.noise >= 0.0):
             raise InputError(f"noise must be a non-negative number (m or rad), got {self.noise!r}")
         if self.encoder_counts is not None and (
@@ -48,6 +68,14 @@ class Sensors:
     def __init__(self, settings: SensorSettings) -> None:
         self.settings = settings
         self._rng = np.random.default_rng(settings.seed)
+        self._force_rng = np.random.default_rng([settings.seed, 0x464F5243])
+
+    def measure_force(self, force_true: np.ndarray) -> np.ndarray:
+        """One reading (3,) of the force sensor at the tool (N, world frame)."""
+        noise = self.settings.force_noise
+        if noise == 0.0:
+            return np.array(force_true, dtype=float)
+        return force_true + self._force_rng.uniform(-noise, noise, 3)
 
     def measure(self, q9_true: np.ndarray) -> np.ndarray:
         """One measurement of q9 (9,): quantised joint angles, then uniform noise."""

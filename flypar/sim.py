@@ -26,8 +26,22 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import check_flyable, check_trajectory, summary_window
-from .control import CascadeController, ControllerSettings, Gains
+from .checks import (
+    check_clearance,
+    check_flyable,
+    check_push,
+    check_start_clear,
+    check_trajectory,
+    planned_poses,
+    summary_window,
+)
+from .contact import Wall, check_walls
+from .control import (
+    CascadeController,
+    ContactReference,
+    ControllerSettings,
+    Gains,
+)
 from .disturbances import Disturbances, Wind, external_forces
 from .errors import (
     DivergenceError,
@@ -36,6 +50,7 @@ from .errors import (
     SimulationError,
 )
 from .estimator import EstimatorSettings, StateEstimator
+from .interaction import PushPlan, PushTask, push_wall
 from .kinematics import SINGULARITY_THRESHOLD
 from .model import PHI1, PHI2, Q_P, Robot, default_configuration, load_robot
 from .output import FIGURE_FORMATS
@@ -44,7 +59,7 @@ from .plant import Plant
 from .sensors import ENCODER_COUNTS, Sensors, SensorSettings
 from .trajectory import SQUARE_START, Trajectory, hold, square
 
-SCENARIOS = ("stabilise", "square")
+SCENARIOS = ("stabilise", "square", "push")
 _ALIASES = {"stabilize": "stabilise"}
 #: Default length of the stabilisation (s).
 STABILISE_DURATION = 6.0
@@ -86,6 +101,22 @@ LOG_COLUMNS = {
         "m/s², rad/s²",
         "the estimator's unexplained acceleration b of q9 (zeros when off)",
     ),
+    "contact_force": (
+        (3,),
+        "N",
+        "world-frame force the environment (the walls) applies to the tool, plant truth",
+    ),
+    "in_contact": ((), "bool", "whether the tool penetrates a wall (plant truth)"),
+    "force_desired": (
+        (),
+        "N",
+        "desired normal force, pushing into the wall (0 out of force/position control)",
+    ),
+    "force_measured": (
+        (),
+        "N",
+        "normal force pushing into the wall as the controller saw it (sensor or estimate)",
+    ),
     "effector_error": ((), "m", "distance of the tool from its desired position (x^d = 0)"),
     "q_p_error": ((4,), "m, rad", "q_p − q_p^d"),
     "drone_rates": ((2,), "rad/s", "true drone roll rates φ̇1, φ̇2"),
@@ -114,6 +145,14 @@ class SimulationOptions:
     acceleration."""
     disturbances: Disturbances = field(default_factory=Disturbances)
     """The disturbances applied to the plant."""
+    environment: tuple[Wall, ...] = ()
+    """The walls the tool touches."""
+    push: PushPlan | None = None
+    """The push scenario's plan (``None`` for the other scenarios)."""
+    interaction_mode: str = "force"
+    """Force/position control mode in contact (:class:`~flypar.control.InteractionSettings`)."""
+    force_sensor: bool = True
+    """Whether the controller read a force sensor at the tool (runs with walls)."""
 
 
 @dataclass
@@ -145,6 +184,10 @@ class Result:
     saturated: np.ndarray
     external_forces: np.ndarray
     disturbance_estimated: np.ndarray
+    contact_force: np.ndarray
+    in_contact: np.ndarray
+    force_desired: np.ndarray
+    force_measured: np.ndarray
     effector_error: np.ndarray
     q_p_error: np.ndarray
     drone_rates: np.ndarray
@@ -153,6 +196,8 @@ class Result:
     trajectory: Trajectory | None = None
     plant_params: RobotParams | None = None
     """The plant's robot, when it is not the controller's model (``None``: the same)."""
+    phases: dict | None = None
+    """The push scenario's phases: name → start time (s), as the run found them."""
 
     def window(self) -> tuple[tuple[float, float], str]:
         """The interval (s) the summary's errors are computed over, and why.
@@ -162,6 +207,15 @@ class Result:
         fewer than two ticks in it, the whole run; the reason says so.
         """
         stopped = float(self.t[-1])
+        if self.options.requested_window is None and self.phases is not None:
+            if "hold" not in self.phases:
+                return (0.0, stopped), "the whole run: it stopped before the contact"
+            start, end = self.phases["slide"], self.phases["hold"]
+            if stopped < end - 1e-9:
+                return (start, max(stopped, start)), (
+                    f"the slide; the run stopped at {stopped:g} s"
+                )
+            return (start, end), "the slide along the wall"
         if self.trajectory is None:
             return (0.0, stopped), "the whole run"
         planned = self.options.duration if self.options.duration is not None else stopped
@@ -307,13 +361,17 @@ def simulate(
     plant_params: RobotParams | str | Path | None = None,
     disturbances: Disturbances | None = None,
     disturbance_observer: bool | None = None,
+    environment: Wall | list[Wall] | tuple[Wall, ...] | None = None,
+    force: float | None = None,
+    mode: str | None = None,
+    push: PushPlan | None = None,
     progress: bool = False,
 ) -> Result:
-    """Run one of the paper's closed-loop experiments.
+    """Run one of the paper's closed-loop experiments, or the push on a wall.
 
     Parameters
     ----------
-    scenario : {"square", "stabilise"} (alias "stabilize")
+    scenario : {"square", "stabilise", "push"} (alias "stabilize")
     params : RobotParams, TOML path or None
         The robot (the project's defaults, docs/model.md, when ``None``).
     t_e : float
@@ -349,6 +407,16 @@ def simulate(
         (``None``: the controller's). The summary records where they differ.
     disturbances : Disturbances, optional
         Rotor lag, tool force, wind and measurement delay (default: none).
+    environment : Wall or sequence of Wall, optional
+        Walls the tool touches (:class:`flypar.Wall`); the push scenario's default is
+        its block (:func:`flypar.interaction.push_wall`), the others have none.
+    force : float, optional
+        The push scenario's desired normal force (N); default 2 N (``push.force``).
+    mode : {"force", "impedance"}, optional
+        Force/position control in contact (default: the controller's,
+        ``"force"``, see docs/control.md).
+    push : PushPlan, optional
+        The push scenario's whole plan (phases, pose in contact).
     disturbance_observer : bool, optional
         Estimate and cancel the acceleration the model does not explain; default:
         that of ``estimator`` (on unless it says otherwise).
@@ -365,10 +433,13 @@ def simulate(
         Before the run: a bad option (a noise above :data:`NOISE_MAX`, a malformed ``window``).
     ParameterError
         Before the run: rotors that cannot hold the robot up
-        (:func:`flypar.checks.check_flyable`).
+        (:func:`flypar.checks.check_flyable`); a bad wall, or a desired force
+        that is not positive or beyond the robot's capability at the contact pose
+        (:func:`flypar.interaction.check_push`).
     TrajectoryError
         Before the run: a desired trajectory that is unsafe or mistaken
-        (:func:`flypar.checks.check_trajectory`).
+        (:func:`flypar.checks.check_trajectory`), or that would bring a link, a
+        drone or a rotor disc into a wall's solid (:func:`flypar.checks.check_clearance`).
     DivergenceError
         If the run diverges (NaN, loop opened, tracking error above ``divergence_bound``,
         chain in the singular band); its ``result`` holds the log up to then.
@@ -391,6 +462,29 @@ def simulate(
         )
     if noise == 0:
         encoder_counts = None
+    settings = controller or ControllerSettings(
+        gains=gains or Gains(),
+        perturbation_compensation=perturbation_compensation,
+        dt=SimulationOptions.dt,
+    )
+    if mode is not None:
+        settings = replace(settings, interaction=replace(settings.interaction, mode=mode))
+    if scenario == "push" and controller is None:  # at the robot's limits: keep the attitude
+        settings = replace(settings, keep_torques=True)
+    if environment is None and scenario == "push":
+        environment = push_wall()
+    walls = check_walls(environment)
+    if scenario == "push":
+        push = push or PushPlan()
+        if force is not None:
+            push = replace(push, force=force)
+        if not walls:
+            raise InputError("the push scenario needs a wall: give environment=[flypar.Wall(...)]")
+    elif push is not None or force is not None:
+        raise InputError(f"force and push are options of the push scenario, not of {scenario!r}")
+    sensor_settings = sensors or SensorSettings(
+        noise=noise, encoder_counts=encoder_counts, seed=seed
+    )
     options = SimulationOptions(
         scenario,
         t_e,
@@ -402,6 +496,10 @@ def simulate(
         divergence_bound=divergence_bound,
         disturbance_observer=estimator_settings.disturbance_estimation,
         disturbances=disturbances,
+        environment=walls,
+        push=push,
+        interaction_mode=settings.interaction.mode,
+        force_sensor=sensor_settings.force_sensor,
     )
     _check_options(options)
     if robot is None:
@@ -412,26 +510,44 @@ def simulate(
         if plant_params != robot.params:
             plant_robot = load_robot(plant_params)
     different_plant = None if plant_robot is robot else plant_robot.params
-    settings = controller or ControllerSettings(
-        gains=gains or Gains(),
-        perturbation_compensation=perturbation_compensation,
-        dt=options.dt,
-    )
-    sensor_settings = sensors or SensorSettings(
-        noise=noise, encoder_counts=encoder_counts, seed=seed
-    )
     start_q9 = default_configuration()
-    if trajectory is None:
+    task = None
+    if push is not None:
+        if trajectory is not None:
+            raise InputError("the push scenario plans its own motion: give push=, not trajectory=")
+        task = PushTask(push, walls[0], start_q9[list(Q_P)], sensor_settings.force_sensor)
+        trajectory = task.reconfigure
+        if duration is None:  # the longest the run may take; it ends after the tail
+            duration = push.nominal_duration() + push.approach_limit / push.approach_speed
+        options = replace(options, duration=float(duration), requested_window=window)
+        if window is not None:
+            summary_window(trajectory, options.duration, window)
+    elif trajectory is None:
         trajectory = make_trajectory(options, start_q9)
     elif not isinstance(trajectory, Trajectory):
         raise InputError(f"trajectory must be a flypar.Trajectory, got {type(trajectory).__name__}")
-    options = _resolve_run(options, trajectory, window)
-    check_trajectory(robot, trajectory, options.duration, start_q9[list(Q_P)])
-    poses = np.vstack([start_q9[list(Q_P)], trajectory.waypoints])
+    if task is None:
+        options = _resolve_run(options, trajectory, window)
+        check_trajectory(robot, trajectory, options.duration, start_q9[list(Q_P)])
+        poses = np.vstack([start_q9[list(Q_P)], trajectory.waypoints])
+    else:
+        check_trajectory(robot, trajectory, trajectory.end, start_q9[list(Q_P)])
+        poses = np.vstack([start_q9[list(Q_P)], trajectory.waypoints])
     check_flyable(robot, poses)
     if different_plant is not None:
         check_flyable(plant_robot, poses)
-    plant = Plant(plant_robot, dt=options.dt, rotor_time_constant=disturbances.rotor_time_constant)
+    if walls:
+        check_start_clear(robot, start_q9, walls)
+        if task is not None:
+            check_push(robot, task)
+        else:
+            check_clearance(robot, planned_poses(trajectory, options.duration), walls)
+    plant = Plant(
+        plant_robot,
+        dt=options.dt,
+        rotor_time_constant=disturbances.rotor_time_constant,
+        environment=walls,
+    )
     plant.reset(start_q9)
     loop = _Loop(
         Sensors(sensor_settings),
@@ -447,17 +563,24 @@ def simulate(
         )
         if disturbances.wind_std > 0
         else None,
+        walls,
+        task,
     )
 
     n = int(round(options.duration / options.dt))
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
     log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
+    log["in_contact"] = np.zeros(n + 1, dtype=bool)
     bar = _progress(n, options, progress)
     started = time.perf_counter()
     failure = None
+    rows = n + 1
     try:
         for k in range(n + 1):
             failure = _run_tick(k, options, plant, loop, trajectory, log)
+            if failure is None and task is not None and task.finished(k * options.dt):
+                rows = k + 1
+                n = k
             if failure is None and k < n:
                 clipped_before = len(plant.saturations)
                 external = external_forces(disturbances, k * options.dt, loop.wind)
@@ -486,10 +609,13 @@ def simulate(
                 break
             if bar is not None and k % 100 == 0:
                 bar.update(min(100, n + 1 - k))
+            if k == n:
+                break
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - started
+    phases = None if task is None else dict(task.phases)
     if failure is not None:
         rows, message, reason = failure
         when = rows * options.dt
@@ -500,6 +626,7 @@ def simulate(
                 params=robot.params,
                 plant_params=different_plant,
                 trajectory=trajectory,
+                phases=phases,
                 **{name: column[:rows] for name, column in log.items()},
             )
             partial.summary = summarize(partial, wall_time=wall)
@@ -511,12 +638,15 @@ def simulate(
             reason,
             partial,
         )
+    if task is not None:
+        options = replace(options, duration=float((rows - 1) * options.dt))
     result = Result(
         options=options,
         params=robot.params,
         plant_params=different_plant,
         trajectory=trajectory,
-        **log,
+        phases=phases,
+        **{name: column[:rows] for name, column in log.items()},
     )
     result.summary = summarize(result, wall_time=wall)
     return result
@@ -536,11 +666,17 @@ class _Loop:
     cascade: CascadeController
     disturbances: Disturbances
     wind: Wind | None
+    walls: tuple[Wall, ...] = ()
+    task: PushTask | None = None
     measurements: deque = field(init=False)
     """The last ``measurement_delay + 1`` measurements, oldest first."""
 
     def __post_init__(self) -> None:
         self.measurements = deque(maxlen=self.disturbances.measurement_delay + 1)
+        self.tool_force_estimate = np.zeros(3)
+        """Λ b_tool (3,) of the last tick: the contact as the disturbance estimate sees it."""
+        self.tool_force: np.ndarray | None = None
+        """The force sensor's reading (3,) of this tick (None without walls or sensor)."""
 
     def measure(self, q9: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The measurement of this tick, and the one the controller sees (after the delay;
@@ -558,30 +694,33 @@ def _run_tick(k, options, plant, loop, trajectory, log):
     """
     t = k * options.dt
     q9, v9 = plant.paper_state()
-    desired, rate, acceleration = trajectory(t)
-    error = _effector_error(q9, desired)
-    if error > options.divergence_bound:
-        return (
-            k,
-            (f"effector error {error:.3f} m exceeds the bound {options.divergence_bound:g} m"),
-            "tracking_error",
-        )
-    margin = abs(np.sin(q9[6]))
-    if margin < SINGULARITY_THRESHOLD:
-        return (
-            k,
-            (
-                f"q21 = {q9[6]:.4f} rad entered the singular band "
-                f"(|sin q21| = {margin:.4f} < {SINGULARITY_THRESHOLD:g})"
-            ),
-            "singularity",
-        )
+    if loop.task is None:
+        desired, rate, acceleration = trajectory(t)
+        failure = _out_of_bounds(k, q9, desired, options)
+        if failure is not None:
+            return failure
     observer = loop.observer
     q_m, q_seen = loop.measure(q9)
     q_e, v_e = observer.update(q_seen, observer.predicted)
     b = observer.b if observer.disturbance_gain is not None else None
-    out = loop.cascade.step(q_e, v_e, desired, rate, acceleration, b)
+    contact = None
+    if loop.walls:
+        contact, failure = _contact_tick(k, t, q9, q_e, loop, plant, log)
+        if failure is not None:
+            return failure
+        if loop.task is not None:
+            desired, rate, acceleration = loop.task_reference
+            failure = _out_of_bounds(k, q9, desired, options)
+            if failure is not None:
+                return failure
+    out = loop.cascade.step(q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force)
     observer.predicted = out.predicted_acceleration
+    if loop.task is not None:
+        if contact is not None:
+            log["force_measured"][k] = float(out.contact_force @ loop.task.wall.n)
+        elif not loop.sensor.settings.force_sensor and b is not None:
+            # the contact as the disturbance estimate sees it, for the next tick's search
+            loop.tool_force_estimate = loop.cascade.unexplained_tool_force(b)
     row = {
         "t": t,
         "q": q9,
@@ -601,10 +740,63 @@ def _run_tick(k, options, plant, loop, trajectory, log):
     }
     if b is not None:
         row["disturbance_estimated"] = b
-    row["effector_error"] = error
+    row["effector_error"] = _effector_error(q9, desired)
     for name, value in row.items():
         log[name][k] = value
     return None
+
+
+def _out_of_bounds(k, q9, desired, options):
+    """A failure if the state at tick ``k`` is beyond the divergence bounds, else None."""
+    error = _effector_error(q9, desired)
+    if error > options.divergence_bound:
+        return (
+            k,
+            (f"effector error {error:.3f} m exceeds the bound {options.divergence_bound:g} m"),
+            "tracking_error",
+        )
+    margin = abs(np.sin(q9[6]))
+    if margin < SINGULARITY_THRESHOLD:
+        return (
+            k,
+            (
+                f"q21 = {q9[6]:.4f} rad entered the singular band "
+                f"(|sin q21| = {margin:.4f} < {SINGULARITY_THRESHOLD:g})"
+            ),
+            "singularity",
+        )
+    return None
+
+
+def _contact_tick(k, t, q9, q_e, loop, plant, log):
+    """The contact part of tick ``k``: the plant's contact, the force sensor, the task.
+
+    Returns ``(ContactReference or None, failure or None)``; with a task, leaves
+    the tick's reference (q_p^d, q̇_p^d, q̈_p^d) in ``loop.task_reference``.
+    """
+    F_true = plant.contact_force()
+    log["contact_force"][k] = F_true
+    log["in_contact"][k] = any(wall.penetration(q9[:3]) > 0.0 for wall in loop.walls)
+    sensed = loop.sensor.settings.force_sensor
+    F_seen = loop.tool_force = loop.sensor.measure_force(F_true) if sensed else None
+    task = loop.task
+    if task is None:
+        return None, None
+    if task.contact_missed(t):
+        return None, (
+            k,
+            f"no contact found {task.plan.approach_limit:g} m beyond the wall's face",
+            "no_contact",
+        )
+    seen = loop.tool_force_estimate if F_seen is None else F_seen
+    normal_force = float(seen @ task.wall.n)
+    desired, rate, acceleration, force, touch, speed = task.reference(t, q_e, normal_force)
+    loop.task_reference = (desired, rate, acceleration)
+    log["force_measured"][k] = normal_force
+    if force is None:
+        return None, None
+    log["force_desired"][k] = force
+    return ContactReference(task.n_in, force, touch, speed), None
 
 
 def _progress(n: int, options: SimulationOptions, enabled: bool):
