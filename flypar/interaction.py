@@ -265,7 +265,8 @@ class PushTask:
                 qd = np.zeros(4)
                 qd[:2] = p.approach_speed * self.n_in[1:]
                 return q, qd, np.zeros(4), None, None, 0.0
-            self._anchor_q_p = np.array([tool[1], tool[2], p.phi, p.q21])
+            on_face = tool + self.wall.penetration(tool) * self.wall.n  # the face point nearest
+            self._anchor_q_p = np.array([on_face[1], on_face[2], p.phi, p.q21])
             self.found = self.phases["found"] = t
         if self.touch is None:
             if not pressing:  # found, not touched yet: move in

@@ -258,6 +258,120 @@ def figure_error_vs_rate(result):
     return fig
 
 
+# -- figures of the push scenario ---------------------------------------------
+def draw_wall(ax, wall, y_range: tuple[float, float], z_range: tuple[float, float]) -> None:
+    """Shade a wall's solid (its block when it has a top) in the y–z plane of ``ax``."""
+    from matplotlib.patches import Polygon
+
+    n = np.array(wall.n[1:])
+    p0 = np.array(wall.point[1:])
+    t = np.array([-n[1], n[0]])
+    big = 10.0 * (abs(y_range[1] - y_range[0]) + abs(z_range[1] - z_range[0]) + 1.0)
+    corners = [p0 - big * t, p0 + big * t, p0 + big * t - big * n, p0 - big * t - big * n]
+    if wall.top is not None:
+        corners = [np.array([c[0], min(c[1], wall.top)]) for c in corners]
+    ax.add_patch(Polygon(corners, closed=True, color="0.8", zorder=0, label="wall (solid)"))
+    ax.set_xlim(*y_range)
+    ax.set_ylim(*z_range)
+
+
+def _push_wall(result):
+    return result.options.environment[0]
+
+
+def figure_push_path(result, robot=None):
+    """The push: the tool's path and the robot at each phase, the block, and a zoom on the slide."""
+    from .model import load_robot
+
+    robot = robot or load_robot(result.params)
+    wall = _push_wall(result)
+    phases = result.phases or {}
+    fig, (ax, zoom) = _figure(ncols=2, figsize=(11, 5), width_ratios=(1.3, 1.0))
+    draw_wall(ax, wall, (-0.6, 1.0), (0.9, 2.6))
+    for name in ("reconfigure", "approach", "press", "hold", "withdraw"):
+        if name in phases:
+            i = min(int(np.searchsorted(result.t, phases[name])), len(result.t) - 1)
+            draw_chain(ax, robot, result.q[i], alpha=0.55)
+            ax.annotate(
+                name, result.q[i, 1:3], textcoords="offset points", xytext=(-40, -14), fontsize=7
+            )
+    ax.plot(*result.q[:, 1:3].T, "-", color=OBTAINED, lw=1.0, label="tool")
+    ax.set_aspect("equal")
+    ax.set_title("the push: the robot at the start of each phase", fontsize=10)
+    ax.set_xlabel("y (m)")
+    ax.set_ylabel("z (m)")
+    contact = result.force_desired > 0
+    if contact.any():
+        depth = 1e3 * (np.asarray(wall.point) - result.q[:, :3]) @ wall.n  # mm behind the face
+        zoom.axvspan(0.0, 5.0, color="0.8", zorder=0, label="wall (solid)")
+        zoom.plot(
+            depth[contact],
+            result.q[contact, 2],
+            "-",
+            color=OBTAINED,
+            lw=1.0,
+            label="tool, in force/position control",
+        )
+        zoom.plot(
+            np.zeros(contact.sum()),
+            result.q_p_desired[contact, 1],
+            "--",
+            color="tab:red",
+            lw=1.2,
+            label="desired height on the face",
+        )
+        zoom.set_xlim(-12.0, 5.0)
+    zoom.set_xlabel("penetration into the face (mm)")
+    zoom.set_ylabel("z (m)")
+    zoom.set_title("in contact: the tool against the face", fontsize=10)
+    for axis in (ax, zoom):
+        axis.legend(loc="lower left", fontsize=8)
+        axis.grid(alpha=0.3)
+    return fig
+
+
+def figure_push_force(result):
+    """The normal force against its desired profile, the force the controller saw, the phases."""
+    wall = _push_wall(result)
+    fig, ax = _figure(figsize=(9, 4))
+    normal = result.contact_force @ wall.n
+    ax.plot(
+        result.t, result.force_measured, "-", color="0.7", lw=0.6, label="seen by the controller"
+    )
+    ax.plot(result.t, normal, "-", color=OBTAINED, lw=1.2, label="applied (plant)")
+    ax.plot(result.t, result.force_desired, "--", color="tab:red", lw=1.2, label="desired")
+    for name, start in (result.phases or {}).items():
+        if name not in ("reconfigure",):
+            ax.axvline(start, color="0.6", lw=0.6, ls=":")
+            ax.annotate(name, (start, ax.get_ylim()[1]), fontsize=7, rotation=90, va="top")
+    touch = np.flatnonzero(result.force_desired > 0)
+    if touch.size:
+        ax.set_xlim(result.t[touch[0]] - 1.0, result.t[touch[-1]] + 1.5)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("normal force on the wall (N)")
+    ax.set_title("the push's normal force", fontsize=10)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_rotor_forces(result):
+    """The eight commanded rotor forces against time, with the rotor limits."""
+    fig, (ax1, ax2) = _figure(nrows=2, figsize=(9, 5.5), sharex=True)
+    p = result.params
+    for ax, drone, rows in ((ax1, 1, slice(0, 4)), (ax2, 2, slice(4, 8))):
+        for k, force in enumerate(result.rotor_forces_commanded[:, rows].T):
+            ax.plot(result.t, force, lw=0.7, label=f"rotor {k + 1}")
+        for limit in (p.rotor_force_min, p.rotor_force_max):
+            ax.axhline(limit, color="tab:red", lw=0.8, ls="--")
+        ax.set_ylabel(f"drone {drone} (N)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncols=4)
+    ax2.set_xlabel("t (s)")
+    ax1.set_title("commanded rotor forces and their limits", fontsize=10)
+    return fig
+
+
 def result_figures(
     result, out: str | Path, formats: tuple[str, ...] = ("png",), dpi: int = 120
 ) -> dict[str, Path]:
@@ -269,7 +383,13 @@ def result_figures(
 
     out = Path(out)
     makers = {"fig5_rolls": figure_rolls, "fig6_chain_errors": figure_chain_errors}
-    if _moves(result):
+    if result.phases is not None:  # the push
+        makers |= {
+            "push1_path": figure_push_path,
+            "push2_force": figure_push_force,
+            "push3_rotor_forces": figure_rotor_forces,
+        }
+    elif _moves(result):
         makers |= {"fig7_path": figure_path, "fig8_error_vs_rate": figure_error_vs_rate}
     paths = {}
     for name, make in makers.items():

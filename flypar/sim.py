@@ -252,9 +252,10 @@ class Result:
         """
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        for old in out.glob("fig[0-9]_*.*"):
-            if old.suffix.lstrip(".") in FIGURE_FORMATS:
-                old.unlink()
+        for pattern in ("fig[0-9]_*.*", "push[0-9]_*.*"):
+            for old in out.glob(pattern):
+                if old.suffix.lstrip(".") in FIGURE_FORMATS:
+                    old.unlink()
         paths = {"summary": out / "summary.json", "log": out / "log.npz"}
         paths["summary"].write_text(json.dumps(self.summary, indent=2) + "\n")
         columns = json.dumps({k: {"unit": u, "meaning": m} for k, (_, u, m) in LOG_COLUMNS.items()})
@@ -859,9 +860,59 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
         "min_singularity_margin": float(np.abs(np.sin(result.q[:, 6])).min()),
         "singularity_threshold": SINGULARITY_THRESHOLD,
     }
+    if result.phases is not None:
+        summary.update(push_summary(result, window))
     if wall_time is not None:
         summary["wall_time_s"] = wall_time
         summary["real_time_factor"] = float(result.t[-1] / wall_time) if wall_time > 0 else None
+    return summary
+
+
+def push_summary(result: Result, window: np.ndarray) -> dict:
+    """The push scenario's part of the summary (see docs/log.md)."""
+    o = result.options
+    wall = o.environment[0]
+    phases = result.phases
+    normal = result.contact_force @ wall.n  # the normal force pushing into the wall (N)
+    force_error = normal - result.force_desired
+    tangent = np.array([0.0, -wall.n[2], wall.n[1]])  # along the face, in the plane x = 0
+    desired = np.column_stack([np.zeros(len(result.t)), result.q_p_desired[:, :2]])
+    along = (result.q[:, :3] - desired) @ tangent
+    summary = {
+        "force_desired_N": o.push.force,
+        "interaction_mode": o.interaction_mode,
+        "force_sensor": o.force_sensor,
+        "wall": {
+            "stiffness_N_m": wall.stiffness,
+            "damping_N_s_m": wall.damping,
+            "friction": wall.friction,
+        },
+        "phases_s": {k: float(v) for k, v in phases.items()},
+        "normal_force_error_N": _stats(force_error[window], 1.0),
+        "tangential_error_mm": _stats(along[window], 1e3),
+        "force_overshoot_N": None,
+        "contact_losses": {"count": 0, "times_s": []},
+        "rotor_force_range_after_20ms_N": None,
+    }
+    after = result.t > 0.02
+    if after.any():
+        forces = result.rotor_forces_commanded[after]
+        summary["rotor_force_range_after_20ms_N"] = [float(forces.min()), float(forces.max())]
+    if "press" in phases:
+        pressing = (result.t >= phases["press"] - 1e-9) & (result.t < phases["slide"] - 1e-9)
+        if pressing.any():
+            summary["force_overshoot_N"] = max(0.0, float(force_error[pressing].max()))
+        touched = np.flatnonzero(result.in_contact)
+        if touched.size:
+            first = touched[0]
+            last = int(np.searchsorted(result.t, phases["back_off"] - 1e-9))
+            held = result.in_contact[first:last]
+            lost = np.flatnonzero(held[:-1] & ~held[1:]) + first + 1
+            summary["contact_losses"] = {
+                "count": int(lost.size),
+                "times_s": [float(result.t[k]) for k in lost],
+            }
+            summary["first_touch_s"] = float(result.t[first])
     return summary
 
 
@@ -889,6 +940,28 @@ def summary_table(summary: dict) -> str:
     ):
         s = summary[key]
         lines.append(f"{label:24s}{s['final']:10.4g}{s['rms']:10.4g}{s['max']:10.4g}")
+    if "normal_force_error_N" in summary:
+        for key, label in (
+            ("normal_force_error_N", "normal force (N)"),
+            ("tangential_error_mm", "along the wall (mm)"),
+        ):
+            s = summary[key]
+            lines.append(f"{label:24s}{s['final']:10.4g}{s['rms']:10.4g}{s['max']:10.4g}")
+        overshoot = summary["force_overshoot_N"]
+        lines.append(
+            f"{'touch overshoot':24s}"
+            + ("not touched" if overshoot is None else f"{overshoot:10.3f} N")
+        )
+        losses = summary["contact_losses"]
+        times = ", ".join(f"{t:.3f}" for t in losses["times_s"][:5])
+        lines.append(
+            f"{'contact losses':24s}{losses['count']:10d}" + (f" (at {times} s)" if times else "")
+        )
+        lines.append(
+            f"{'force sensing':24s}"
+            + ("   sensor" if summary["force_sensor"] else "   estimated from b")
+            + f", {summary['interaction_mode']} control"
+        )
     lo, hi = summary["rotor_force_range_N"]
     lines.append(f"{'commanded rotor forces':24s}{lo:10.3f} to {hi:.3f} N")
     lines.append(f"{'max drone roll rate':24s}{summary['max_roll_rate_rad_s']:10.3f} rad/s")
@@ -914,6 +987,7 @@ __all__ = [
     "SCENARIOS",
     "SimulationError",
     "SimulationOptions",
+    "push_summary",
     "simulate",
     "summarize",
     "summary_table",
