@@ -117,37 +117,80 @@ def force_capability(robot: Robot, q_p: ArrayLike, direction: ArrayLike) -> floa
     return a
 
 
+#: The four directions of :func:`capability_map`: name → (y, z).
+DIRECTIONS = {"+y": (1.0, 0.0), "-y": (-1.0, 0.0), "+z": (0.0, 1.0), "-z": (0.0, -1.0)}
+
+
 def capability_map(
     robot: Robot,
-    phi: float,
-    q21: float,
-    y: ArrayLike,
-    z: ArrayLike,
+    phi: ArrayLike,
+    q21: ArrayLike,
     directions: dict[str, tuple[float, float]] | None = None,
 ) -> dict[str, np.ndarray]:
-    """:func:`force_capability` over a grid of tool positions, for each direction.
+    """:func:`force_capability` over a grid of the chain's shapes, for each direction.
 
-    Returns ``{name: (len(z), len(y)) array}`` in N, NaN where the pose cannot be
-    held even without a force (or is singular); default directions ±y and ±z.
+    The statics do not depend on where the tool is (gravity is uniform, the thrusts
+    move with the drones): only the shape (φ, q21) matters, so the map is over it.
+    Returns ``{name: (len(q21), len(phi)) array}`` in N for ``phi`` and ``q21`` (rad),
+    NaN where the shape cannot be held at rest even without a force, or is singular;
+    default directions: :data:`DIRECTIONS`.
     """
     from .errors import SingularityError
 
-    directions = directions or {
-        "+y": (1.0, 0.0),
-        "-y": (-1.0, 0.0),
-        "+z": (0.0, 1.0),
-        "-z": (0.0, -1.0),
-    }
-    y, z = np.atleast_1d(np.asarray(y, float)), np.atleast_1d(np.asarray(z, float))
-    maps = {name: np.full((len(z), len(y)), math.nan) for name in directions}
-    for i, zi in enumerate(z):
-        for j, yj in enumerate(y):
+    directions = directions or DIRECTIONS
+    phi = np.atleast_1d(np.asarray(phi, dtype=float))
+    q21 = np.atleast_1d(np.asarray(q21, dtype=float))
+    maps = {name: np.full((len(q21), len(phi)), math.nan) for name in directions}
+    for i, b in enumerate(q21):
+        for j, a in enumerate(phi):
             for name, u in directions.items():
                 try:
-                    maps[name][i, j] = force_capability(robot, [yj, zi, phi, q21], u)
+                    maps[name][i, j] = force_capability(robot, [0.0, 1.5, a, b], u)
                 except (ParameterError, SingularityError):
-                    pass
+                    break  # the shape itself: the same for every direction
     return maps
 
 
-__all__ = ["capability_map", "force_capability", "rotor_margin"]
+def capability_figure(robot: Robot, phi_deg: float, q21_deg: float, path=None, step: float = 10.0):
+    """Heat maps of the largest push along ±y and ±z over the chain's shapes (φ, q21), the
+    pose (``phi_deg``, ``q21_deg``) marked, and its capability in every direction."""
+    import matplotlib
+
+    if path is not None:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    phi = np.arange(10.0, 170.0 + 1e-9, step)
+    q21 = np.arange(10.0, 170.0 + 1e-9, step)
+    maps = capability_map(robot, np.radians(phi), np.radians(q21))
+    fig = plt.figure(figsize=(13, 6.5), layout="constrained")
+    grid = fig.add_gridspec(2, 3, width_ratios=(1, 1, 1.1))
+    top = max(float(np.nanmax(m)) for m in maps.values() if np.isfinite(m).any())
+    for k, (name, values) in enumerate(maps.items()):
+        ax = fig.add_subplot(grid[k // 2, k % 2])
+        image = ax.pcolormesh(
+            phi, q21, values, shading="nearest", vmin=0.0, vmax=top, cmap="viridis"
+        )
+        ax.plot(phi_deg, q21_deg, "r*", ms=12)
+        ax.set_title(f"largest push along {name} (N)", fontsize=10)
+        ax.set_xlabel("φ (deg)")
+        ax.set_ylabel("q21 (deg)")
+    fig.colorbar(image, ax=fig.axes, shrink=0.8, label="N (blank: the shape cannot hover)")
+    polar = fig.add_subplot(grid[:, 2], projection="polar")
+    angles = np.radians(np.arange(0.0, 360.0, 5.0))
+    q_p = [0.0, 1.5, math.radians(phi_deg), math.radians(q21_deg)]
+    reach = [force_capability(robot, q_p, (math.cos(a), math.sin(a))) for a in angles]
+    polar.plot(np.append(angles, angles[0]), np.append(reach, reach[0]), "-", color="tab:blue")
+    polar.set_title(
+        f"at φ = {phi_deg:g}°, q21 = {q21_deg:g}° (★): largest push (N) per direction\n"
+        "(angle from +y towards +z)",
+        fontsize=10,
+    )
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
+    return fig
+
+
+__all__ = ["DIRECTIONS", "capability_figure", "capability_map", "force_capability", "rotor_margin"]

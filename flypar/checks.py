@@ -273,9 +273,11 @@ def check_start_clear(robot: Robot, start_q9: np.ndarray, walls) -> None:
 def check_push(robot: Robot, task) -> dict[str, float]:
     """Refuse a push the robot cannot do: a force beyond its capability, or a collision.
 
-    The capability (:func:`flypar.capability.force_capability`) along the push's
-    normal is taken at the start and at the end of the slide; the clearance of
-    the links and drones is checked along the whole plan. Returns the clearances (m).
+    The capability (:func:`flypar.capability.force_capability`) is taken at the
+    start and at the end of the slide, along the force the tool applies while it
+    slides: the normal force and the friction it drags, ``F (n + μ t)``; the
+    clearance of the links and drones is checked along the whole plan. Returns
+    the clearances (m).
 
     Raises
     ------
@@ -290,14 +292,17 @@ def check_push(robot: Robot, task) -> dict[str, float]:
     poses = task.planned_poses(CLEARANCE_PERIOD)
     contact = [q for _, q, force in poses if force > 0.0]
     ends = [contact[0], contact[-1]]
-    capability = min(force_capability(robot, q_p, task.n_in) for q_p in ends)
+    sliding = task.n_in + (task.wall.friction if plan.slide > 0 else 0.0) * task.tangent
+    capability = min(force_capability(robot, q_p, sliding) for q_p in ends)
+    capability /= float(np.linalg.norm(sliding))  # its normal part
     if plan.force > capability:
         raise ParameterError(
             "force",
             plan.force,
             f"the robot can push at most {capability:.3f} N along the wall's normal at the "
             f"contact pose (φ = {math.degrees(plan.phi):.0f}°, q21 = "
-            f"{math.degrees(plan.q21):.0f}°) with its rotors within "
+            f"{math.degrees(plan.q21):.0f}°) while it slides (friction "
+            f"{task.wall.friction:g}), with its rotors within "
             f"[{robot.params.rotor_force_min:g}, {robot.params.rotor_force_max:g}] N",
         )
     return check_clearance(robot, poses, (task.wall,), tool_force_normal=task.wall.n)

@@ -248,18 +248,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .output import prepare_folder
     from .sim import simulate, summary_table
 
-    scenario = "stabilise" if args.command in ("stabilise", "stabilize") else "square"
+    scenario = {"stabilize": "stabilise"}.get(args.command, args.command)
     params, gains = _load_params(args), _load_gains(args)
     plant_params, disturbances = _plant_params(args), _disturbances(args)
+    extra = {"t_e": args.te} if scenario == "square" else {}  # the others have no --te
+    if scenario == "push":
+        extra.update(_push_options(args))
     out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
     save = {"formats": args.format, "dpi": args.dpi}
-    edge = {"t_e": args.te} if scenario == "square" else {}  # stabilise has no --te
     try:
         result = simulate(
             scenario,
             params=params,
             gains=gains,
-            **edge,
+            **extra,
             noise=args.noise,
             seed=args.seed,
             duration=args.duration,
@@ -289,6 +291,77 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print("replaying in Meshcat (Ctrl-C to stop) ...")
         replay(load_robot(result.params), result.t, result.q)
     return 0
+
+
+def _push_options(args: argparse.Namespace) -> dict:
+    """simulate()'s push options from the push command's flags."""
+    from .interaction import push_wall
+    from .sensors import SensorSettings
+
+    wall = push_wall(
+        stiffness=args.wall_stiffness, damping=args.wall_damping, friction=args.friction
+    )
+    options = {"environment": [wall], "force": args.force, "mode": args.mode}
+    if args.no_force_sensor or args.force_noise is not None:
+        noise = 0.05 if args.force_noise is None else args.force_noise
+        options["sensors"] = SensorSettings(
+            noise=args.noise,
+            encoder_counts=None if args.noise == 0 else SensorSettings.encoder_counts,
+            seed=args.seed,
+            force_sensor=not args.no_force_sensor,
+            force_noise=noise,
+        )
+    return options
+
+
+def _add_push_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--force",
+        type=_positive,
+        default=2.0,
+        metavar="N",
+        help="desired normal force during the slide (N, default 2); refused above the "
+        "robot's capability at the contact pose",
+    )
+    parser.add_argument(
+        "--wall-stiffness",
+        type=_positive,
+        default=1000.0,
+        metavar="K",
+        help="the tool's pad on the wall (N/m, default 1000)",
+    )
+    parser.add_argument(
+        "--wall-damping",
+        type=_bounded(float, 0.0, True, "a damping (N·s/m)"),
+        default=10.0,
+        metavar="C",
+        help="its damping (N·s/m, default 10)",
+    )
+    parser.add_argument(
+        "--friction",
+        type=_bounded(float, 0.0, True, "a friction coefficient"),
+        default=0.3,
+        metavar="MU",
+        help="Coulomb friction coefficient between the tool and the wall (default 0.3)",
+    )
+    parser.add_argument(
+        "--mode",
+        choices=("force", "impedance"),
+        default="force",
+        help="force/position control in contact: direct force control with integral "
+        "action (default) or impedance",
+    )
+    parser.add_argument(
+        "--no-force-sensor",
+        action="store_true",
+        help="no force sensor at the tool: the force is estimated from the disturbance estimate",
+    )
+    parser.add_argument(
+        "--force-noise",
+        type=_bounded(float, 0.0, True, "a force noise (N)"),
+        metavar="N",
+        help="half-width of the force sensor's uniform noise (N, default 0.05)",
+    )
 
 
 def _add_gain_flags(parser: argparse.ArgumentParser) -> None:
@@ -328,7 +401,9 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
         "1e-3, at most 0.1; 0 = ideal sensors, no encoder quantisation)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
-    default = "6" if scenario == "stabilise" else "3 + 4 te + 1"
+    default = {"stabilise": "6", "square": "3 + 4 te + 1", "push": "until 1 s after the back-off"}[
+        scenario
+    ]
     parser.add_argument(
         "--duration",
         type=_positive,
@@ -359,6 +434,32 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     parser.add_argument("--viz", action="store_true", help="replay the run in Meshcat afterwards")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_disturbance_flags(parser)
+
+
+def _cmd_capability(args: argparse.Namespace) -> int:
+    import math
+
+    from .capability import capability_figure, force_capability
+    from .model import load_robot
+
+    robot = load_robot(_load_params(args))
+    q_p = [0.0, 1.5, math.radians(args.phi), math.radians(args.q21)]
+    print(
+        f"largest tool force (N) at φ = {args.phi:g}°, q21 = {args.q21:g}°, rotors within "
+        f"[{robot.params.rotor_force_min:g}, {robot.params.rotor_force_max:g}] N:"
+    )
+    for name, u in (
+        ("+y", (1.0, 0.0)),
+        ("-y", (-1.0, 0.0)),
+        ("+z", (0.0, 1.0)),
+        ("-z", (0.0, -1.0)),
+    ):
+        print(f"  along {name}: {force_capability(robot, q_p, u):8.3f}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = capability_figure(robot, args.phi, args.q21, out / "capability.png", step=args.step)
+    print(f"wrote {path}")
+    return 0
 
 
 def _formats(text: str) -> tuple[str, ...]:
@@ -448,6 +549,34 @@ def build_parser() -> argparse.ArgumentParser:
             "stabilise", _cmd_run, "stabilise from level drones, paper §5.2", aliases=["stabilize"]
         ),
         "stabilise",
+    )
+    p = command(
+        "push", _cmd_run, "press the tool on a wall and slide it along (force/position control)"
+    )
+    _add_run_flags(p, "push")
+    _add_push_flags(p)
+    p = command(
+        "capability", _cmd_capability, "how hard the tool can push: the statics' largest force"
+    )
+    _add_params(p)
+    p.add_argument(
+        "--phi", type=float, default=100.0, metavar="DEG", help="φ of the pose (deg, default 100)"
+    )
+    p.add_argument(
+        "--q21", type=float, default=60.0, metavar="DEG", help="q21 of the pose (deg, default 60)"
+    )
+    p.add_argument(
+        "--step",
+        type=_bounded(float, 0.5, True, "a grid step (deg)"),
+        default=10.0,
+        metavar="DEG",
+        help="grid step of the map over the chain's shapes (deg, default 10)",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="out/capability",
+        help="output folder (default out/capability)",
     )
     p = command("sweep", _cmd_sweep, "Monte Carlo robustness: the square for noise levels × seeds")
     _add_params(p)
