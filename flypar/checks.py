@@ -234,11 +234,8 @@ def check_clearance(robot: Robot, poses, walls, tool_force_normal=None) -> dict[
         for body, clearance in robot_clearance(robot, q9, walls).items():
             smallest[body] = min(smallest.get(body, math.inf), clearance)
             if clearance < 0.0:
-                what = body.replace("drone", "drone ").replace("link", "link ")
-                if body.startswith("drone"):
-                    what += " (its rotor disc)"
                 raise TrajectoryError(
-                    f"{what} would enter a wall's solid at t = {t:.2f} s: clearance "
+                    f"{_body_name(body)} would enter a wall's solid at t = {t:.2f} s: clearance "
                     f"{clearance * 1e3:.1f} mm (the chain at y = {q_p[0]:.3f} m, z = "
                     f"{q_p[1]:.3f} m, φ = {math.degrees(q_p[2]):.1f}°, q21 = "
                     f"{math.degrees(q_p[3]):.1f}°)",
@@ -266,8 +263,13 @@ def check_start_clear(robot: Robot, start_q9: np.ndarray, walls) -> None:
             raise ParameterError(
                 "environment",
                 walls,
-                f"{body} starts {-clearance * 1e3:.1f} mm inside a wall's solid",
+                f"{_body_name(body)} starts {-clearance * 1e3:.1f} mm inside a wall's solid",
             )
+
+
+def _body_name(body: str) -> str:
+    what = body.replace("drone", "drone ").replace("link", "link ")
+    return what + " (its rotor disc)" if body.startswith("drone") else what
 
 
 def check_push(robot: Robot, task) -> dict[str, float]:
