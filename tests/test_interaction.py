@@ -174,10 +174,12 @@ def test_the_push_keeps_the_links_and_drones_clear_of_the_block(push, robot):
     for q9 in push.q[::20]:
         for body, clearance in robot_clearance(robot, q9, [block]).items():
             smallest[body] = min(smallest.get(body, math.inf), clearance)
-    # link 1 leans 10° away from the face: 3 cm up from the tool it is 5 mm clear
-    assert 0.003 < smallest["link1"] < 0.01
+    # link 1 leans 10° away from the face: 3 cm up from the tool it is 5 mm clear, less
+    # the pad's 2 mm compression
+    assert 0.002 < smallest["link1"] < 0.01
     assert smallest["link2"] > 0.02  # it leaves the tool at 160°, away from the face
-    assert smallest["drone1"] > 0.15 and smallest["drone2"] > 0.3
+    # drone 1's disc is closest to the block's top while it rolls in the stabilisation
+    assert smallest["drone1"] > 0.04 and smallest["drone2"] > 0.3
 
 
 @pytest.mark.parametrize("force", [1.0, 5.0])
