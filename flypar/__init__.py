@@ -10,7 +10,15 @@ a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
 15
 """
 
-from .control import CascadeController, ControllerSettings, Gains
+from .capability import force_capability
+from .contact import Wall
+from .control import (
+    CascadeController,
+    ContactReference,
+    ControllerSettings,
+    Gains,
+    InteractionSettings,
+)
 from .disturbances import Disturbances
 from .equilibrium import HoverEquilibrium, hover_equilibrium
 from .errors import (
@@ -27,6 +35,7 @@ from .errors import (
     TrajectoryError,
 )
 from .estimator import EstimatorSettings
+from .interaction import PushPlan, push_wall
 from .model import COORDINATES, Q_P, Robot, default_configuration, load_robot
 from .params import RobotParams
 from .plant import Plant
@@ -39,6 +48,7 @@ __version__ = "0.2.0"
 __all__ = [
     "COORDINATES",
     "CascadeController",
+    "ContactReference",
     "ControllerSettings",
     "Disturbances",
     "DivergenceError",
@@ -47,10 +57,12 @@ __all__ = [
     "Gains",
     "HoverEquilibrium",
     "InputError",
+    "InteractionSettings",
     "ModelMismatchError",
     "OutputError",
     "ParameterError",
     "Plant",
+    "PushPlan",
     "Q_P",
     "Result",
     "ResourceError",
@@ -63,10 +75,13 @@ __all__ = [
     "SingularityError",
     "Trajectory",
     "TrajectoryError",
+    "Wall",
     "default_configuration",
+    "force_capability",
     "hold",
     "hover_equilibrium",
     "load_robot",
+    "push_wall",
     "simulate",
     "square",
 ]

@@ -401,7 +401,9 @@ def _python_blocks(path: Path) -> list[str]:
     return re.findall(r"```python\n(.*?)```", path.read_text(), re.S)
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/custom.md", "docs/robustness.md"])
+@pytest.mark.parametrize(
+    "doc", ["README.md", "docs/custom.md", "docs/robustness.md", "docs/interaction.md"]
+)
 def test_documented_snippets_run(doc, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     blocks = _python_blocks(ROOT / doc)
