@@ -171,6 +171,8 @@ class ContactReference:
     force_desired: float
     touch: np.ndarray | None = None
     approach_speed: float = 0.0
+    force_steady: bool = True
+    """Whether the desired force is steady (not ramping): the integral runs only then."""
 
 
 @dataclass(frozen=True)
@@ -382,8 +384,9 @@ class CascadeController:
             if not self._in_contact:  # the touch: start the integral afresh
                 self._in_contact = True
                 self._force_integral = 0.0
-            integral = self._force_integral + s.force_integral * error * self.settings.dt
-            self._force_integral = min(s.integral_limit, max(-s.integral_limit, integral))
+            if contact.force_steady:  # while F_d ramps the force lags it: no windup
+                integral = self._force_integral + s.force_integral * error * self.settings.dt
+                self._force_integral = min(s.integral_limit, max(-s.integral_limit, integral))
             push = contact.force_desired + s.force_gain * error + self._force_integral
         else:  # impedance about a set point F_d / K behind the touch
             self._in_contact = True

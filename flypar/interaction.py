@@ -251,7 +251,7 @@ class PushTask:
         """
         p = self.plan
         if t < self.approach_start:
-            return (*self.reconfigure(t), None, None, 0.0)
+            return (*self.reconfigure(t), None, None, 0.0, False)
         tool = q_estimated[:3]
         threshold = CONTACT_FORCE_THRESHOLD if self.force_sensor else ESTIMATED_FORCE_THRESHOLD
         pressing = normal_force > threshold
@@ -264,14 +264,14 @@ class PushTask:
                 q[:2] += p.approach_speed * (t - self.approach_start) * self.n_in[1:]
                 qd = np.zeros(4)
                 qd[:2] = p.approach_speed * self.n_in[1:]
-                return q, qd, np.zeros(4), None, None, 0.0
+                return q, qd, np.zeros(4), None, None, 0.0, False
             on_face = tool + self.wall.penetration(tool) * self.wall.n  # the face point nearest
             self._anchor_q_p = np.array([on_face[1], on_face[2], p.phi, p.q21])
             self.found = self.phases["found"] = t
         if self.touch is None:
             if not pressing:  # found, not touched yet: move in
                 q = self._anchor_q_p
-                return q.copy(), np.zeros(4), np.zeros(4), 0.0, None, TOUCH_SPEED
+                return q.copy(), np.zeros(4), np.zeros(4), 0.0, None, TOUCH_SPEED, False
             self.touch = np.array([0.0, tool[1], tool[2]])
             t_c = self.t_contact = t
             self.phases.update(
@@ -293,7 +293,8 @@ class PushTask:
             force = self.force_at(t, self.t_contact)
             if t >= self.phases["back_off"]:  # the release
                 force *= 1.0 - float(smooth_step((t - self.phases["back_off"]) / p.release_time)[0])
-            return q, qd, qdd, force, self.touch, TOUCH_SPEED * fading
+            steady = self.phases["slide"] <= t < self.phases["back_off"]
+            return q, qd, qdd, force, self.touch, TOUCH_SPEED * fading, steady
         if self._back_off_from is None:
             start = self._contact_reference(t, self.t_contact, self._anchor_q_p)[0]
             start[:2] = q_estimated[1:3]  # from where the tool is: no jump in the error
@@ -306,7 +307,7 @@ class PushTask:
         if 0.0 < tau < 1.0:
             qd[:2] = ds / p.back_off_time * direction
             qdd[:2] = dds / p.back_off_time**2 * direction
-        return q, qd, qdd, None, None, 0.0
+        return q, qd, qdd, None, None, 0.0, False
 
     def finished(self, t: float) -> bool:
         """Whether the plan is over at ``t``: backed off, and held for ``tail``."""

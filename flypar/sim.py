@@ -50,7 +50,7 @@ from .errors import (
     SimulationError,
 )
 from .estimator import EstimatorSettings, StateEstimator
-from .interaction import PushPlan, PushTask, push_wall
+from .interaction import CONTACT_FORCE_THRESHOLD, PushPlan, PushTask, push_wall
 from .kinematics import SINGULARITY_THRESHOLD
 from .model import PHI1, PHI2, Q_P, Robot, default_configuration, load_robot
 from .output import FIGURE_FORMATS
@@ -791,13 +791,13 @@ def _contact_tick(k, t, q9, q_e, loop, plant, log):
         )
     seen = loop.tool_force_estimate if F_seen is None else F_seen
     normal_force = float(seen @ task.wall.n)
-    desired, rate, acceleration, force, touch, speed = task.reference(t, q_e, normal_force)
+    desired, rate, acceleration, force, touch, speed, steady = task.reference(t, q_e, normal_force)
     loop.task_reference = (desired, rate, acceleration)
     log["force_measured"][k] = normal_force
     if force is None:
         return None, None
     log["force_desired"][k] = force
-    return ContactReference(task.n_in, force, touch, speed), None
+    return ContactReference(task.n_in, force, touch, speed, steady), None
 
 
 def _progress(n: int, options: SimulationOptions, enabled: bool):
@@ -902,7 +902,8 @@ def push_summary(result: Result, window: np.ndarray) -> dict:
         pressing = (result.t >= phases["press"] - 1e-9) & (result.t < phases["slide"] - 1e-9)
         if pressing.any():
             summary["force_overshoot_N"] = max(0.0, float(force_error[pressing].max()))
-        touched = np.flatnonzero(result.in_contact)
+        # a touch: the applied force above the threshold no force sensor can tell from noise
+        touched = np.flatnonzero(normal > CONTACT_FORCE_THRESHOLD)
         if touched.size:
             first = touched[0]
             last = int(np.searchsorted(result.t, phases["back_off"] - 1e-9))
