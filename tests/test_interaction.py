@@ -382,6 +382,19 @@ def test_bad_pushes_are_refused_before_the_run():
         flypar.simulate("square", environment=["a wall"])
 
 
+def test_a_trajectory_that_drives_a_drone_into_a_wall_is_refused():
+    """Any scenario with walls: the planned motion is checked, not only the push's."""
+    start = flypar.default_configuration()[list(flypar.Q_P)]
+    up = flypar.Trajectory([start, start + [0.0, 0.4, 0.0, 0.0]], [2.0], start=1.0)
+    roof = Wall(point=(0.0, 0.0, 2.3), normal=(0.0, 0.0, -1.0))  # a ceiling at 2.3 m
+    with pytest.raises(flypar.TrajectoryError, match=r"drone \d \(its rotor disc\)") as info:
+        flypar.simulate("stabilise", trajectory=up, environment=[roof])
+    assert 1.0 < info.value.time < 3.0
+    far = Wall(point=(0.0, 3.0, 0.0), normal=(0.0, -1.0, 0.0))
+    result = flypar.simulate("stabilise", duration=1.0, environment=[far])
+    assert not result.in_contact.any() and not result.contact_force.any()
+
+
 def test_the_push_command_refuses_bad_flags(capsys, tmp_path):
     for flags in (
         ["--force", "0"],
