@@ -17,7 +17,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/flypar square --out $(OUT)/square --overwrite
 
+# the replay page's test opens it in headless Chromium (Debian's package)
 test: $(STAMP)
+	@command -v chromium >/dev/null 2>&1 || ! command -v apt-get >/dev/null 2>&1 || \
+		{ apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
+		echo "chromium could not be installed: the replay page's browser test is skipped"
 	$(BIN)/ruff check flypar tests bench
 	$(BIN)/python -m pytest -n 2 --durations=10
 

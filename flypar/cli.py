@@ -255,7 +255,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if scenario == "push":
         extra.update(_push_options(args))
     out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
-    save = {"formats": args.format, "dpi": args.dpi}
+    save = {"formats": args.format, "dpi": args.dpi, "replay": not args.no_replay}
     try:
         result = simulate(
             scenario,
@@ -285,11 +285,34 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(summary_table(result.summary))
     print(f"wrote {', '.join(sorted(p.name for p in paths.values()))} to {out}/")
     if args.viz:
-        from .model import load_robot
-        from .viz import replay
+        _serve(result)
+    return 0
 
-        print("replaying in Meshcat (Ctrl-C to stop) ...")
-        replay(load_robot(result.params), result.t, result.q)
+
+def _serve(run) -> None:
+    """Serve ``run``'s animation on a live Meshcat server until Ctrl-C."""
+    import time
+
+    from .replay import serve
+
+    viewer = serve(run)
+    print(f"serving the run's animation at {viewer.url()} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        print("stopped")
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .replay import load_run, write_replay
+
+    run = load_run(args.folder, _load_params(args) if args.params else None)
+    out = Path(args.out) if args.out else Path(args.folder) / "replay.html"
+    path = write_replay(run, out)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser")
+    if args.viz:
+        _serve(run)
     return 0
 
 
@@ -431,7 +454,14 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     parser.add_argument(
         "--dpi", type=_count, default=120, metavar="N", help="figure resolution (default 120)"
     )
-    parser.add_argument("--viz", action="store_true", help="replay the run in Meshcat afterwards")
+    parser.add_argument(
+        "--viz",
+        action="store_true",
+        help="serve the run's animation on a live Meshcat server afterwards, until Ctrl-C",
+    )
+    parser.add_argument(
+        "--no-replay", action="store_true", help="do not write replay.html (the run's Meshcat page)"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_disturbance_flags(parser)
 
@@ -578,6 +608,11 @@ def build_parser() -> argparse.ArgumentParser:
         default="out/capability",
         help="output folder (default out/capability)",
     )
+    p = command("replay", _cmd_replay, "write a run folder's replay.html (its Meshcat page)")
+    p.add_argument("folder", metavar="DIR", help="a run folder (holding log.npz)")
+    _add_params(p)
+    p.add_argument("--out", metavar="FILE", help="the page to write (default: DIR/replay.html)")
+    p.add_argument("--viz", action="store_true", help="also serve it on a live Meshcat server")
     p = command("sweep", _cmd_sweep, "Monte Carlo robustness: the square for noise levels × seeds")
     _add_params(p)
     _add_gain_flags(p)

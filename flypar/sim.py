@@ -242,11 +242,13 @@ class Result:
         figures: bool = True,
         formats: tuple[str, ...] = ("png",),
         dpi: int = 120,
+        replay: bool = True,
     ) -> dict[str, Path]:
-        """Write ``summary.json``, ``log.npz`` and (optionally) the figures to ``out``.
+        """Write ``summary.json``, ``log.npz``, the figures and ``replay.html`` to ``out``.
 
         ``formats`` are the figures' file types (``"png"``, ``"pdf"``, ``"svg"``) and
-        ``dpi`` their resolution. Figures of an earlier run in ``out`` are removed
+        ``dpi`` their resolution; ``replay`` writes the self-contained Meshcat page
+        that plays the run (:mod:`flypar.replay`). Figures of an earlier run in ``out`` are removed
         first, so the folder holds one run. (The CLI refuses a folder that holds
         another run unless ``--overwrite``; see :mod:`flypar.output`.)
         """
@@ -264,6 +266,10 @@ class Result:
             from .plots import result_figures
 
             paths.update(result_figures(self, out, formats=formats, dpi=dpi))
+        if replay:
+            from .replay import write_replay
+
+            paths["replay"] = write_replay(self, out / "replay.html")
         return paths
 
 
@@ -840,6 +846,21 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
             if result.plant_params is None
             else parameter_differences(result.params, result.plant_params)
         ),
+        "params": {
+            f.name: _json_value(getattr(result.params, f.name))
+            for f in dataclasses.fields(RobotParams)
+        },
+        "environment": [
+            {
+                "point": list(w.point),
+                "normal": list(w.normal),
+                "stiffness": w.stiffness,
+                "damping": w.damping,
+                "friction": w.friction,
+                "top": w.top,
+            }
+            for w in o.environment
+        ],
         "window_s": [start, end],
         "window_reason": reason,
         "effector_error_mm": _stats(result.effector_error[window], 1e3),

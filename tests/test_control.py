@@ -237,6 +237,7 @@ def test_cli_writes_every_file(tmp_path, capsys):
         "fig6_chain_errors.png",
         "fig7_path.png",
         "fig8_error_vs_rate.png",
+        "replay.html",
     }
     printed = capsys.readouterr().out
     assert "effector position (mm)" in printed and "commanded rotor forces" in printed
