@@ -269,6 +269,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             plant_params=plant_params,
             disturbances=disturbances,
             disturbance_observer=not args.no_disturbance_observer,
+            plant=args.plant,
             progress=_progress(args),
         )
     except DivergenceError as exc:
@@ -302,6 +303,14 @@ def _serve(run) -> None:
             time.sleep(1.0)
     except KeyboardInterrupt:
         print("stopped")
+
+
+def _cmd_mjcf(args: argparse.Namespace) -> int:
+    from .mjcf import write_mjcf
+
+    path = write_mjcf(args.out, _load_params(args), meshes=not args.boxes)
+    print(f"wrote {path}: load it with mujoco.MjModel.from_xml_path({str(path)!r})")
+    return 0
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -462,6 +471,12 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     parser.add_argument(
         "--no-replay", action="store_true", help="do not write replay.html (the run's Meshcat page)"
     )
+    parser.add_argument(
+        "--plant",
+        choices=("pinocchio", "mujoco"),
+        default="pinocchio",
+        help="the simulator the controller flies: flypar's (default) or MuJoCo's",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_disturbance_flags(parser)
 
@@ -607,6 +622,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         default="out/capability",
         help="output folder (default out/capability)",
+    )
+    p = command("mjcf", _cmd_mjcf, "write the robot as an MJCF model for MuJoCo")
+    _add_params(p)
+    p.add_argument(
+        "--out", metavar="FILE", default="flying_parallel_robot.xml", help="the MJCF file to write"
+    )
+    p.add_argument(
+        "--boxes", action="store_true", help="boxes for the drones instead of the hector mesh"
     )
     p = command("replay", _cmd_replay, "write a run folder's replay.html (its Meshcat page)")
     p.add_argument("folder", metavar="DIR", help="a run folder (holding log.npz)")

@@ -60,6 +60,8 @@ from .sensors import ENCODER_COUNTS, Sensors, SensorSettings
 from .trajectory import SQUARE_START, Trajectory, hold, square
 
 SCENARIOS = ("stabilise", "square", "push")
+#: The plants a run can fly on: flypar's (Pinocchio's constrained dynamics) or MuJoCo's.
+PLANTS = ("pinocchio", "mujoco")
 _ALIASES = {"stabilize": "stabilise"}
 #: Default length of the stabilisation (s).
 STABILISE_DURATION = 6.0
@@ -153,6 +155,8 @@ class SimulationOptions:
     """Force/position control mode in contact (:class:`~flypar.control.InteractionSettings`)."""
     force_sensor: bool = True
     """Whether the controller read a force sensor at the tool (runs with walls)."""
+    plant: str = "pinocchio"
+    """The simulator of the robot: flypar's Pinocchio plant, or MuJoCo (:data:`PLANTS`)."""
 
 
 @dataclass
@@ -372,6 +376,7 @@ def simulate(
     force: float | None = None,
     mode: str | None = None,
     push: PushPlan | None = None,
+    plant: str = "pinocchio",
     progress: bool = False,
 ) -> Result:
     """Run one of the paper's closed-loop experiments, or the push on a wall.
@@ -424,6 +429,10 @@ def simulate(
         ``"force"``, see docs/control.md).
     push : PushPlan, optional
         The push scenario's whole plan (phases, pose in contact).
+    plant : {"pinocchio", "mujoco"}
+        The simulator the controller flies: flypar's plant (Pinocchio's constrained
+        dynamics, the default) or MuJoCo's (:mod:`flypar.mujoco_plant`, the optional
+        ``mujoco`` package).
     disturbance_observer : bool, optional
         Estimate and cancel the acceleration the model does not explain; default:
         that of ``estimator`` (on unless it says otherwise).
@@ -452,6 +461,8 @@ def simulate(
         chain in the singular band); its ``result`` holds the log up to then.
     """
     scenario = _ALIASES.get(scenario, scenario)
+    if plant not in PLANTS:
+        raise InputError(f"unknown plant {plant!r}; choose one of {PLANTS}")
     if disturbances is None:
         disturbances = Disturbances()
     elif not isinstance(disturbances, Disturbances):
@@ -507,6 +518,7 @@ def simulate(
         push=push,
         interaction_mode=settings.interaction.mode,
         force_sensor=sensor_settings.force_sensor,
+        plant=plant,
     )
     _check_options(options)
     if robot is None:
@@ -549,12 +561,22 @@ def simulate(
             check_push(robot, task)
         else:
             check_clearance(robot, planned_poses(trajectory, options.duration), walls)
-    plant = Plant(
-        plant_robot,
-        dt=options.dt,
-        rotor_time_constant=disturbances.rotor_time_constant,
-        environment=walls,
-    )
+    if options.plant == "mujoco":
+        from .mujoco_plant import MujocoPlant
+
+        plant = MujocoPlant(
+            plant_robot,
+            dt=options.dt,
+            rotor_time_constant=disturbances.rotor_time_constant,
+            environment=walls,
+        )
+    else:
+        plant = Plant(
+            plant_robot,
+            dt=options.dt,
+            rotor_time_constant=disturbances.rotor_time_constant,
+            environment=walls,
+        )
     plant.reset(start_q9)
     loop = _Loop(
         Sensors(sensor_settings),
@@ -833,6 +855,7 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
     forces = result.rotor_forces_commanded
     summary = {
         "scenario": o.scenario,
+        "plant": o.plant,
         "duration_s": float(result.t[-1]),
         "t_e_s": o.t_e if o.scenario == "square" else None,
         "noise": o.noise,

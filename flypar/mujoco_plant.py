@@ -1,0 +1,169 @@
+"""MuJoCo as the plant: the same robot (flypar.mjcf) in an engine no one here wrote.
+
+:class:`MujocoPlant` has the methods of :class:`flypar.Plant` that the closed loop
+uses, so ``simulate(..., plant="mujoco")`` runs the same controller against it. It
+steps MuJoCo's RK4 ``substeps`` times per control period with the rotor forces held
+(clipped to the limits, optionally lagged); external forces and the walls' contact
+force are applied through ``xfrc_applied`` at the tool and the drones' CoMs.
+Needs the optional ``mujoco`` package (``pip install -e '.[mujoco]'``; the test extra
+has it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .allocation import Mixer, Saturation
+from .contact import check_walls, contact_force
+from .disturbances import RotorLag
+from .errors import InputError, ResourceError, SimulationError
+from .mjcf import mjcf_string
+from .model import PHI, PHI1, PHI2, PSI, Q21, THETA, Robot
+from .validation import as_vector
+
+#: MuJoCo steps per control period (its RK4 at 0.1 ms).
+DEFAULT_SUBSTEPS = 10
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:  # pragma: no cover - the test extra installs it
+        raise ResourceError(
+            "plant='mujoco' needs the mujoco package: pip install -e '.[mujoco]'"
+        ) from exc
+    return mujoco
+
+
+class MujocoPlant:
+    """The robot simulated by MuJoCo, driven by the eight rotor forces (see :class:`Plant`)."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float = 1e-3,
+        substeps: int = DEFAULT_SUBSTEPS,
+        rotor_time_constant: float = 0.0,
+        environment=None,
+    ) -> None:
+        mujoco = _mujoco()
+        self._mj = mujoco
+        self.robot = robot
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.model = mujoco.MjModel.from_xml_string(mjcf_string(robot.params, meshes=False))
+        self.model.opt.timestep = self.dt / self.substeps
+        self.data = mujoco.MjData(self.model)
+        self.environment = check_walls(environment)
+        self.rotor_lag = RotorLag(rotor_time_constant, dt) if rotor_time_constant > 0 else None
+        self._mixer = Mixer(robot.params)
+        body = self.model.body
+        self._bodies = [body("tool").id, body("drone1").id, body("drone2").id]
+        self._tool_site = self.model.site("tool").id
+        self.saturations: list[Saturation] = []
+        self.clipped_rotor_forces = np.zeros(8)
+        self.applied_rotor_forces = np.zeros(8)
+        self.constraint_residual = 0.0
+        """A tree has no loop to open: always 0."""
+        self.time = 0.0
+
+    # -- state ----------------------------------------------------------------
+    def reset(self, q9: ArrayLike, v9: ArrayLike | None = None, time: float = 0.0) -> None:
+        """Start from the paper's ``q9`` (9,) and ``v9`` (9,) (at rest by default)."""
+        q9 = as_vector(q9, 9, "q9")
+        v9 = np.zeros(9) if v9 is None else as_vector(v9, 9, "v9")
+        d = self.data
+        self._mj.mj_resetData(self.model, d)
+        rpy = q9[[PHI, THETA, PSI]]
+        quat = pin.Quaternion(pin.rpy.rpyToMatrix(*rpy))
+        d.qpos[:3] = q9[:3]
+        d.qpos[3:7] = (quat.w, quat.x, quat.y, quat.z)
+        d.qpos[7] = q9[PHI1] - q9[PHI]
+        d.qpos[8] = q9[Q21]
+        d.qpos[9] = q9[PHI2] - q9[PHI] - q9[Q21]
+        rates = v9[[PHI, THETA, PSI]]
+        d.qvel[:3] = v9[:3]
+        d.qvel[3:6] = pin.rpy.computeRpyJacobian(rpy) @ rates  # body angular velocity
+        d.qvel[6] = v9[PHI1] - v9[PHI]
+        d.qvel[7] = v9[Q21]
+        d.qvel[8] = v9[PHI2] - v9[PHI] - v9[Q21]
+        self._mj.mj_forward(self.model, d)
+        self.time = float(time)
+        self.saturations = []
+        if self.rotor_lag is not None:
+            self.rotor_lag.reset()
+
+    def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q9, v9), each (9,)."""
+        qpos, qvel = self.data.qpos, self.data.qvel
+        w, x, y, z = qpos[3:7]
+        R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        phi, theta, psi = pin.rpy.matrixToRpy(R)
+        rates = np.linalg.solve(pin.rpy.computeRpyJacobian(np.array([phi, theta, psi])), qvel[3:6])
+        q9 = np.array([*qpos[:3], psi, theta, phi, qpos[8], phi + qpos[7], phi + qpos[8] + qpos[9]])
+        v9 = np.array(
+            [
+                *qvel[:3],
+                rates[2],
+                rates[1],
+                rates[0],
+                qvel[7],
+                rates[0] + qvel[6],
+                rates[0] + qvel[7] + qvel[8],
+            ]
+        )
+        return q9, v9
+
+    @property
+    def q9(self) -> np.ndarray:
+        return self.paper_state()[0]
+
+    def contact_force(self) -> np.ndarray:
+        """The walls' force (3,) on the tool in the current state (N, world)."""
+        if not self.environment:
+            return np.zeros(3)
+        velocity = np.zeros(6)
+        self._mj.mj_objectVelocity(
+            self.model, self.data, self._mj.mjtObj.mjOBJ_SITE, self._tool_site, velocity, 0
+        )
+        return contact_force(self.environment, self.data.site_xpos[self._tool_site], velocity[3:])
+
+    # -- stepping -------------------------------------------------------------
+    def step(self, rotor_forces: ArrayLike, *, external_forces: ArrayLike | None = None):
+        """Advance one control period with the rotor forces (8,) held; return a clipping."""
+        applied, excess = self._mixer.clip(as_vector(rotor_forces, 8, "rotor_forces"))
+        saturation = None
+        if excess.any():
+            saturation = Saturation(
+                self.time, tuple(int(k) for k in np.flatnonzero(excess)), excess
+            )
+            self.saturations.append(saturation)
+        self.clipped_rotor_forces = applied
+        if self.rotor_lag is not None:
+            applied = self.rotor_lag.step(applied)
+        self.applied_rotor_forces = applied
+        external = np.zeros((3, 3))
+        if external_forces is not None:
+            external = np.asarray(external_forces, dtype=float)
+            if external.shape != (3, 3) or not np.all(np.isfinite(external)):
+                raise InputError(
+                    f"external_forces must be a finite (3, 3) array (N), got {external!r}"
+                )
+        d = self.data
+        d.ctrl[:] = applied
+        for _ in range(self.substeps):
+            d.xfrc_applied[:] = 0.0
+            for body, force in zip(self._bodies, external, strict=True):
+                d.xfrc_applied[body, :3] = force
+            if self.environment:
+                d.xfrc_applied[self._bodies[0], :3] += self.contact_force()
+            self._mj.mj_step(self.model, d)
+        self.time += self.dt
+        if not np.all(np.isfinite(d.qpos)):
+            raise SimulationError("the plant's state became NaN or infinite", self.time)
+        return saturation
+
+
+__all__ = ["MujocoPlant"]
