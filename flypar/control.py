@@ -255,6 +255,7 @@ class CascadeController:
         self._force_integral = 0.0
         self._in_contact = False
         self._terms = None
+        self._tool_force = None
 
     def reset(self) -> None:
         """Forget the filters' history (the next tick starts them at rest)."""
@@ -440,8 +441,19 @@ class CascadeController:
         rotor_forces = self.mixer.rotor_forces(f, tau)
         if keep_torques:
             rotor_forces = self.mixer.keep_torques(rotor_forces)
+        self._tool_force = F
+        return rotor_forces, self._prediction(terms, rotor_forces, F)
+
+    def predict(self, rotor_forces: ArrayLike) -> np.ndarray:
+        """The model's q̈9 (9,) at the last tick's state under ``rotor_forces`` (8,) (N),
+        clipped to the limits, and the tool force measured then: the state estimator's
+        prediction when the robot flies other rotor forces than the cascade's."""
+        rotor_forces = as_vector(rotor_forces, 8, "rotor_forces")
+        return self._prediction(self._terms, rotor_forces, self._tool_force)
+
+    def _prediction(self, terms, rotor_forces, F):
         wrench = self.mixer.wrenches(self.mixer.clip(rotor_forces)[0])
         generalized = terms.J_f.T @ wrench[:, 2] + terms.J_tau.T @ wrench[:, 3:].ravel()
         if F is not None:
             generalized[:3] += F
-        return rotor_forces, terms.M_llt.solve(generalized - terms.c)
+        return terms.M_llt.solve(generalized - terms.c)

@@ -460,6 +460,104 @@ def simulate(
         If the run diverges (NaN, loop opened, tracking error above ``divergence_bound``,
         chain in the singular band); its ``result`` holds the log up to then.
     """
+    run = _prepare(
+        scenario,
+        params=params,
+        t_e=t_e,
+        noise=noise,
+        seed=seed,
+        duration=duration,
+        perturbation_compensation=perturbation_compensation,
+        encoder_counts=encoder_counts,
+        gains=gains,
+        controller=controller,
+        sensors=sensors,
+        estimator=estimator,
+        robot=robot,
+        trajectory=trajectory,
+        divergence_bound=divergence_bound,
+        window=window,
+        plant_params=plant_params,
+        disturbances=disturbances,
+        disturbance_observer=disturbance_observer,
+        environment=environment,
+        force=force,
+        mode=mode,
+        push=push,
+        plant=plant,
+    )
+    options, plant, loop, log, task = run.options, run.plant, run.loop, run.log, run.task
+    n = run.n
+    bar = _progress(n, options, progress)
+    started = time.perf_counter()
+    failure = None
+    rows = n + 1
+    try:
+        for k in range(n + 1):
+            failure = _run_tick(k, options, plant, loop, run.trajectory, log)
+            if failure is None and task is not None and task.finished(k * options.dt):
+                rows = k + 1
+                n = k
+            if failure is None and k < n:
+                failure = _advance(k, run, log["rotor_forces_commanded"][k])
+            elif failure is None:  # the last row
+                _last_row(k, run)
+            if failure is not None:
+                break
+            if bar is not None and k % 100 == 0:
+                bar.update(min(100, n + 1 - k))
+            if k == n:
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    return _finish(run, rows, failure, time.perf_counter() - started)
+
+
+@dataclass
+class _Run:
+    """A closed-loop run ready to go: what :func:`simulate` and :mod:`flypar.envs` drive."""
+
+    options: SimulationOptions
+    robot: Robot
+    different_plant: RobotParams | None
+    plant: object
+    loop: _Loop
+    trajectory: Trajectory
+    task: PushTask | None
+    log: dict
+    n: int
+    """The run's last tick (at most)."""
+
+
+def _prepare(
+    scenario: str = "square",
+    *,
+    params: RobotParams | str | Path | None = None,
+    t_e: float = 3.0,
+    noise: float = 1e-3,
+    seed: int = 0,
+    duration: float | None = None,
+    perturbation_compensation: bool = True,
+    encoder_counts: int | None = ENCODER_COUNTS,
+    gains: Gains | None = None,
+    controller: ControllerSettings | None = None,
+    sensors: SensorSettings | None = None,
+    estimator: EstimatorSettings | None = None,
+    robot: Robot | None = None,
+    trajectory: Trajectory | None = None,
+    divergence_bound: float = DIVERGENCE_BOUND,
+    window: tuple[float, float] | None = None,
+    plant_params: RobotParams | str | Path | None = None,
+    disturbances: Disturbances | None = None,
+    disturbance_observer: bool | None = None,
+    environment: Wall | list[Wall] | tuple[Wall, ...] | None = None,
+    force: float | None = None,
+    mode: str | None = None,
+    push: PushPlan | None = None,
+    plant: str = "pinocchio",
+) -> _Run:
+    """Check the options and build the plant, the loop and the log of a run (see simulate)."""
     scenario = _ALIASES.get(scenario, scenario)
     if plant not in PLANTS:
         raise InputError(f"unknown plant {plant!r}; choose one of {PLANTS}")
@@ -600,50 +698,45 @@ def simulate(
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
     log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
     log["in_contact"] = np.zeros(n + 1, dtype=bool)
-    bar = _progress(n, options, progress)
-    started = time.perf_counter()
+    return _Run(options, robot, different_plant, plant, loop, trajectory, task, log, n)
+
+
+def _advance(k: int, run: _Run, rotor_forces: np.ndarray):
+    """Step the plant from tick ``k`` to ``k + 1`` with ``rotor_forces`` (8,) held, and log
+    what it applied; return a failure or None."""
+    plant, loop, log, options = run.plant, run.loop, run.log, run.options
     failure = None
-    rows = n + 1
+    clipped_before = len(plant.saturations)
+    external = external_forces(loop.disturbances, k * options.dt, loop.wind)
     try:
-        for k in range(n + 1):
-            failure = _run_tick(k, options, plant, loop, trajectory, log)
-            if failure is None and task is not None and task.finished(k * options.dt):
-                rows = k + 1
-                n = k
-            if failure is None and k < n:
-                clipped_before = len(plant.saturations)
-                external = external_forces(disturbances, k * options.dt, loop.wind)
-                try:
-                    plant.step(log["rotor_forces_commanded"][k], external_forces=external)
-                except SimulationError as exc:  # NaN state, loop opened
-                    reason = "nan" if "NaN" in str(exc) else "loop_residual"
-                    failure = (k + 1, str(exc).split(": ", 1)[-1], reason)
-                new = plant.saturations[clipped_before:]
-                saturation = new[0] if new else None
-                # the plant clips before it integrates: what it applied, even if it failed
-                log["rotor_forces"][k] = plant.clipped_rotor_forces
-                log["rotor_forces_applied"][k] = plant.applied_rotor_forces
-                if external is not None:
-                    log["external_forces"][k] = external
-                if saturation is not None:
-                    log["saturated"][k, list(saturation.rotors)] = True
-            elif failure is None:  # the last row: what the plant would apply
-                clipped = loop.cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
-                log["rotor_forces"][k] = clipped
-                log["rotor_forces_applied"][k] = (
-                    clipped if plant.rotor_lag is None else plant.rotor_lag.forces
-                )
-                log["external_forces"][k] = log["external_forces"][k - 1] if k else 0.0
-            if failure is not None:
-                break
-            if bar is not None and k % 100 == 0:
-                bar.update(min(100, n + 1 - k))
-            if k == n:
-                break
-    finally:
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - started
+        plant.step(rotor_forces, external_forces=external)
+    except SimulationError as exc:  # NaN state, loop opened
+        reason = "nan" if "NaN" in str(exc) else "loop_residual"
+        failure = (k + 1, str(exc).split(": ", 1)[-1], reason)
+    new = plant.saturations[clipped_before:]
+    saturation = new[0] if new else None
+    # the plant clips before it integrates: what it applied, even if it failed
+    log["rotor_forces"][k] = plant.clipped_rotor_forces
+    log["rotor_forces_applied"][k] = plant.applied_rotor_forces
+    if external is not None:
+        log["external_forces"][k] = external
+    if saturation is not None:
+        log["saturated"][k, list(saturation.rotors)] = True
+    return failure
+
+
+def _last_row(k: int, run: _Run) -> None:
+    """The last row of the log: what the plant would apply."""
+    log, plant = run.log, run.plant
+    clipped = run.loop.cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
+    log["rotor_forces"][k] = clipped
+    log["rotor_forces_applied"][k] = clipped if plant.rotor_lag is None else plant.rotor_lag.forces
+    log["external_forces"][k] = log["external_forces"][k - 1] if k else 0.0
+
+
+def _finish(run: _Run, rows: int, failure, wall: float) -> Result:
+    """The run's Result from its first ``rows`` log rows; a DivergenceError for a failure."""
+    options, log, task = run.options, run.log, run.task
     phases = None if task is None else dict(task.phases)
     if failure is not None:
         rows, message, reason = failure
@@ -652,9 +745,9 @@ def simulate(
         if rows > 0:
             partial = Result(
                 options=options,
-                params=robot.params,
-                plant_params=different_plant,
-                trajectory=trajectory,
+                params=run.robot.params,
+                plant_params=run.different_plant,
+                trajectory=run.trajectory,
                 phases=phases,
                 **{name: column[:rows] for name, column in log.items()},
             )
@@ -671,9 +764,9 @@ def simulate(
         options = replace(options, duration=float((rows - 1) * options.dt))
     result = Result(
         options=options,
-        params=robot.params,
-        plant_params=different_plant,
-        trajectory=trajectory,
+        params=run.robot.params,
+        plant_params=run.different_plant,
+        trajectory=run.trajectory,
         phases=phases,
         **{name: column[:rows] for name, column in log.items()},
     )
