@@ -59,3 +59,15 @@ def test_the_mjcf_command_and_bad_plants(tmp_path, capsys):
         main(["stabilise", "--plant", "bullet", "--out", str(tmp_path / "x")])
     assert exit_info.value.code == 2
     assert "usage: flypar stabilise" in capsys.readouterr().err
+
+
+def test_the_push_on_mujoco_presses_as_on_flypars_plant():
+    from flypar.interaction import PushPlan
+
+    short = PushPlan(slide=0.1, slide_time=2.0, hold_time=0.5, tail=0.2)
+    ours = flypar.simulate("push", push=short).summary
+    theirs = flypar.simulate("push", push=short, plant="mujoco").summary
+    assert theirs["contact_losses"]["count"] == 0
+    assert theirs["normal_force_error_N"]["rms"] == pytest.approx(
+        ours["normal_force_error_N"]["rms"], rel=0.05
+    )
