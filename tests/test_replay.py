@@ -98,7 +98,9 @@ def test_a_real_browser_draws_the_robot_without_a_javascript_error(run, tmp_path
     # a copy of each page that shows its JavaScript errors in the title
     watch = (
         "<script>window.addEventListener('error', e => { document.title = "
-        "'JS ERROR: ' + e.message; });</script>"
+        "'JS ERROR: ' + e.message; });"
+        "const logged = console.error; console.error = (...a) => { document.title = "
+        "'JS ERROR: ' + a.join(' '); logged(...a); };</script>"
     )
     shots = {}
     for name, html in (("robot", page), ("empty", empty)):
