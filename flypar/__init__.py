@@ -43,7 +43,7 @@ from .sensors import SensorSettings
 from .sim import Result, SimulationOptions, simulate
 from .trajectory import Trajectory, hold, square
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = [
     "COORDINATES",
