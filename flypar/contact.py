@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import ParameterError
+from .validation import check_non_negative
 
 #: Tangential speed (m/s) below which the friction is viscous instead of Coulomb's.
 FRICTION_VELOCITY = 5e-3
@@ -75,12 +76,7 @@ class Wall:
             raise ParameterError("normal", self.normal, "must be a non-zero vector")
         normal = normal / length
         for name in ("stiffness", "damping", "friction"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(name, value, "must be a number")
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterError(name, value, "must be a finite number >= 0")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, check_non_negative(name, getattr(self, name)))
         if self.stiffness <= 0.0:
             raise ParameterError("stiffness", self.stiffness, "must be positive (N/m)")
         if self.top is not None:

@@ -56,7 +56,7 @@ from .errors import ParameterError
 from .evaluator import ModelEvaluator
 from .filters import FilteredDerivative
 from .model import PHI1, PHI2, Q_A, Q_P, Robot
-from .validation import as_vector
+from .validation import as_vector, check_non_negative
 
 
 def pd_gains(natural_pulsation: float, damping: float = 1.0) -> tuple[float, float]:
@@ -148,11 +148,7 @@ class InteractionSettings:
             "impedance_stiffness",
             "impedance_damping",
         ):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(name, value, "must be a number")
-            if not (np.isfinite(value) and value >= 0.0):
-                raise ParameterError(name, value, "must be a finite number >= 0")
+            check_non_negative(name, getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -365,14 +361,13 @@ class CascadeController:
         s = self.settings.interaction
         n = contact.normal
         n_yz = n[1:]
-        if F_measured is not None:
-            F_seen = F_measured
-        else:  # the normal part of the tool's unexplained force, Λ b_tool
-            F_seen = np.zeros(3) if b is None else self.unexplained_tool_force(b, terms)
-            F_seen = (F_seen @ n) * n
+        # the normal part of the tool's unexplained force, Λ b_tool
+        unexplained = np.zeros(3) if b is None else self.unexplained_tool_force(b, terms)
+        unexplained = (unexplained @ n) * n
+        F_seen = unexplained if F_measured is None else F_measured
         if b is not None:  # b's normal part at the tool: regulated by the force loop, not cancelled
             E_F = np.zeros(9)
-            E_F[:3] = (self.unexplained_tool_force(b, terms) @ n) * n
+            E_F[:3] = unexplained
             b = b - terms.M_llt.solve(E_F)
         speed = float(v9[1:3] @ n_yz)  # of the tool towards the wall (m/s)
         along = u_tool - (u_tool @ n_yz) * n_yz

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import ParameterError
+from .validation import check_non_negative, check_positive
 
 #: Rows of the (3, 3) external forces: where each force acts.
 EXTERNAL_FORCE_POINTS = ("tool", "drone1_com", "drone2_com")
@@ -55,9 +56,9 @@ class Disturbances:
     """The controller sees the measurement of this many ticks ago."""
 
     def __post_init__(self) -> None:
-        _non_negative("rotor_time_constant", self.rotor_time_constant)
-        _non_negative("tool_force_start", self.tool_force_start)
-        _non_negative("wind_std", self.wind_std)
+        check_non_negative("rotor_time_constant", self.rotor_time_constant)
+        check_non_negative("tool_force_start", self.tool_force_start)
+        check_non_negative("wind_std", self.wind_std)
         force = self.tool_force
         try:
             vector = np.array(force, dtype=float)
@@ -67,8 +68,8 @@ class Disturbances:
             raise ParameterError("tool_force", force, "must be 3 finite numbers (N)")
         object.__setattr__(self, "tool_force", tuple(float(f) for f in vector))
         if self.tool_force_period is not None:
-            _positive("tool_force_period", self.tool_force_period)
-        _positive("wind_correlation_time", self.wind_correlation_time)
+            check_positive("tool_force_period", self.tool_force_period)
+        check_positive("wind_correlation_time", self.wind_correlation_time)
         axes = self.wind_axes
         if (
             not isinstance(axes, str)
@@ -113,19 +114,6 @@ class Disturbances:
         }
 
 
-def _non_negative(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(name, value, "must be a number")
-    if not (math.isfinite(value) and value >= 0.0):
-        raise ParameterError(name, value, "must be a finite number >= 0")
-
-
-def _positive(name: str, value: object) -> None:
-    _non_negative(name, value)
-    if value == 0.0:
-        raise ParameterError(name, value, "must be positive")
-
-
 class RotorLag:
     """First-order lag of the eight rotor forces: ``T ḟ = f_cmd − f``.
 
@@ -136,7 +124,7 @@ class RotorLag:
     """
 
     def __init__(self, time_constant: float, dt: float) -> None:
-        _positive("rotor_time_constant", time_constant)
+        check_positive("rotor_time_constant", time_constant)
         self.time_constant = float(time_constant)
         self.decay = math.exp(-dt / time_constant)
         self.mean_weight = time_constant / dt * (1.0 - self.decay)

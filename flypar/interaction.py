@@ -39,6 +39,7 @@ import numpy as np
 from .contact import Wall
 from .errors import ParameterError
 from .trajectory import Trajectory, smooth_step
+from .validation import check_non_negative, check_positive
 
 #: When the reconfiguration starts (s): after the stabilisation from level drones.
 PUSH_START = 3.0
@@ -109,15 +110,9 @@ class PushPlan:
             "back_off",
             "back_off_time",
         ):
-            value = getattr(self, f)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f, value, "must be a number")
-            if not (math.isfinite(value) and value > 0.0):
-                raise ParameterError(f, value, "must be a positive number")
+            check_positive(f, getattr(self, f))
         for f in ("slide", "tail", "start"):
-            value = getattr(self, f)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterError(f, value, "must be a finite number >= 0")
+            check_non_negative(f, getattr(self, f))
 
     def approach_time(self) -> float:
         """Nominal duration of the approach (s): the standoff at the approach speed."""

@@ -7,7 +7,24 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import InputError
+from .errors import InputError, ParameterError
+
+
+def check_non_negative(name: str, value: object) -> float:
+    """``value`` as a float if it is a finite number ≥ 0; else a :class:`ParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, value, "must be a number")
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ParameterError(name, value, "must be a finite number >= 0")
+    return float(value)
+
+
+def check_positive(name: str, value: object) -> float:
+    """``value`` as a float if it is a finite number > 0; else a :class:`ParameterError`."""
+    value = check_non_negative(name, value)
+    if value == 0.0:
+        raise ParameterError(name, value, "must be positive")
+    return value
 
 
 def as_vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
