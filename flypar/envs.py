@@ -151,7 +151,7 @@ class FlyparEnv(gymnasium.Env):
 
     def _observation(self, k: int) -> np.ndarray:
         log = self._run.log
-        rate, acceleration = self._reference_rates(k)
+        _, rate, acceleration = self._run.loop.reference
         parts = [
             log["q_estimated"][k],
             log["v_estimated"][k],
@@ -162,13 +162,6 @@ class FlyparEnv(gymnasium.Env):
         if self.scenario == "push":
             parts.append([log["force_measured"][k], log["force_desired"][k]])
         return np.concatenate(parts).astype(np.float64)
-
-    def _reference_rates(self, k: int):
-        run = self._run
-        if run.task is not None:
-            return run.loop.task_reference[1], run.loop.task_reference[2]
-        _, rate, acceleration = run.trajectory(k * run.options.dt)
-        return rate, acceleration
 
     def _reward(self, k: int) -> float:
         log, low_high = self._run.log, self._limits

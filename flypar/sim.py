@@ -797,6 +797,8 @@ class _Loop:
         self.measurements = deque(maxlen=self.disturbances.measurement_delay + 1)
         self.tool_force_estimate = np.zeros(3)
         """Λ b_tool (3,) of the last tick: the contact as the disturbance estimate sees it."""
+        self.reference: tuple | None = None
+        """This tick's (q_p^d, q̇_p^d, q̈_p^d), each (4,)."""
         self.tool_force: np.ndarray | None = None
         """The force sensor's reading (3,) of this tick (None without walls or sensor)."""
 
@@ -817,7 +819,7 @@ def _run_tick(k, options, plant, loop, trajectory, log):
     t = k * options.dt
     q9, v9 = plant.paper_state()
     if loop.task is None:
-        desired, rate, acceleration = trajectory(t)
+        desired, rate, acceleration = loop.reference = trajectory(t)
         failure = _out_of_bounds(k, q9, desired, options)
         if failure is not None:
             return failure
@@ -831,7 +833,7 @@ def _run_tick(k, options, plant, loop, trajectory, log):
         if failure is not None:
             return failure
         if loop.task is not None:
-            desired, rate, acceleration = loop.task_reference
+            desired, rate, acceleration = loop.reference
             failure = _out_of_bounds(k, q9, desired, options)
             if failure is not None:
                 return failure
@@ -894,7 +896,7 @@ def _contact_tick(k, t, q9, q_e, loop, plant, log):
     """The contact part of tick ``k``: the plant's contact, the force sensor, the task.
 
     Returns ``(ContactReference or None, failure or None)``; with a task, leaves
-    the tick's reference (q_p^d, q̇_p^d, q̈_p^d) in ``loop.task_reference``.
+    the tick's reference (q_p^d, q̇_p^d, q̈_p^d) in ``loop.reference``.
     """
     F_true = plant.contact_force()
     log["contact_force"][k] = F_true
@@ -913,7 +915,7 @@ def _contact_tick(k, t, q9, q_e, loop, plant, log):
     seen = loop.tool_force_estimate if F_seen is None else F_seen
     normal_force = float(seen @ task.wall.n)
     desired, rate, acceleration, force, touch, speed, steady = task.reference(t, q_e, normal_force)
-    loop.task_reference = (desired, rate, acceleration)
+    loop.reference = (desired, rate, acceleration)
     log["force_measured"][k] = normal_force
     if force is None:
         return None, None
