@@ -5,13 +5,22 @@ BIN     = $(VENV)/bin
 OUT    ?= out
 STAMP   = $(VENV)/.installed
 
-.PHONY: run test lint bench urdf notebook clean
+.PHONY: run test lint bench urdf notebook clean kernel
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
+# The compiled engine is built against the environment's own `pin` (no build isolation):
+# the build tools go in first, then the package and its compiled module (~2 min on 2 cores).
+BUILD_REQUIRES = scikit-build-core nanobind 'pin>=4.1,<4.2' cmeel-eigen cmeel-urdfdom-headers
+KERNEL_SOURCES = $(wildcard flypar/cpp/*.cpp flypar/cpp/*.hpp flypar/cpp/CMakeLists.txt)
+
+$(STAMP): pyproject.toml $(KERNEL_SOURCES)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet $(BUILD_REQUIRES)
+	$(BIN)/python -m pip install --quiet --no-build-isolation -e '.[test]'
 	touch $(STAMP)
+
+# rebuild the compiled engine after changing flypar/cpp (also done by any target above)
+kernel: $(STAMP)
 
 # the main job's own folder: re-running it replaces its previous result
 run: $(STAMP)
@@ -37,7 +46,7 @@ notebook: $(STAMP)
 	$(BIN)/jupyter notebook notebooks/
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache *.egg-info
+	rm -rf $(VENV) $(OUT) build .pytest_cache .ruff_cache *.egg-info
 
 bench: $(STAMP)
 	cd bench && $(abspath $(BIN))/python control_tick.py

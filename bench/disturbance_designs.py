@@ -52,7 +52,7 @@ def _run(job):
     if design == "integral":
         flypar.sim.CascadeController = IntegralCascade
         try:
-            row = run_case(name, disturbance_observer=False)
+            row = run_case(name, disturbance_observer=False, engine="python")  # a Python variant
         finally:
             flypar.sim.CascadeController = CascadeController
     else:

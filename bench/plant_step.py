@@ -1,7 +1,9 @@
-"""Cost of the plant per millisecond of simulated time, against the bare Pinocchio calls.
+"""Cost of the plant per millisecond of simulated time, both engines side by side.
 
 At the default settings (Munthe-Kaas RK4, one substep per 1 ms control period) on
-the hover of the default pose, and for every scheme and substep count of the
+the hover of the default pose, called from Python: the compiled plant and the Python
+reference, each against the floor of its bare Pinocchio calls (the compiled one timed
+inside the kernel); and, for the reference, every scheme and substep count of the
 accuracy table of ``bench/plant_accuracy.py`` (measured there in free fall).
 
     python bench/plant_step.py [--steps N] [--accuracy-duration S] [--out DIR]
@@ -16,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 import flypar
+from flypar.engine import CompiledPlant, compiled_robot, kernel
 
 try:
     import plant_accuracy
@@ -57,13 +60,28 @@ def bare_pinocchio_calls(plant: flypar.Plant):
 
 
 def run(steps: int = 5000, accuracy_duration: float = 5.0, out=None, quiet: bool = False) -> dict:
-    """Time the default step and the floor; rerun the accuracy table; print and write."""
+    """Time the default step on both engines and their floors; rerun the accuracy table."""
     robot = flypar.load_robot()
     hover = flypar.hover_equilibrium(robot, flypar.default_configuration()[[1, 2, 5, 6]])
+    engines = {}
+    for name, plant_class in (("compiled", CompiledPlant), ("python", flypar.Plant)):
+        plant = plant_class(robot)
+        plant.reset(hover.q9)
+        samples = time_calls(lambda p=plant: p.step(hover.rotor_forces), repeats=steps)
+        engines[name] = {"step_per_ms": stats_us(samples)}
+        engines[name]["median_us_per_ms"] = engines[name]["step_per_ms"]["median_us"]
     plant = flypar.Plant(robot)
     plant.reset(hover.q9)
-    samples = time_calls(lambda: plant.step(hover.rotor_forces), repeats=steps)
-    floor = time_calls(bare_pinocchio_calls(plant), repeats=steps)
+    engines["python"]["floor"] = stats_us(time_calls(bare_pinocchio_calls(plant), repeats=steps))
+    compiled = CompiledPlant(robot)
+    engines["compiled"]["in_kernel"] = stats_us(
+        kernel().time_plant_steps(compiled.kernel, hover.q9, np.zeros(9), hover.rotor_forces, steps)
+    )
+    engines["compiled"]["floor"] = stats_us(
+        kernel().time_plant_floor(compiled_robot(robot), hover.q9, np.zeros(9), steps)
+    )
+    for figures in engines.values():
+        figures["ratio_to_floor"] = figures["median_us_per_ms"] / figures["floor"]["median_us"]
     accuracy = plant_accuracy.run(accuracy_duration, quiet=True)
     figures = {
         "settings": {
@@ -71,38 +89,28 @@ def run(steps: int = 5000, accuracy_duration: float = 5.0, out=None, quiet: bool
             "substeps": plant.settings.substeps,
             "scheme": plant.settings.scheme,
         },
-        "step_per_ms": stats_us(samples),
-        "floor": stats_us(floor),
+        "engines": engines,
+        "speedup": engines["python"]["median_us_per_ms"] / engines["compiled"]["median_us_per_ms"],
         "schemes": accuracy,
-        "target_us_per_ms": 50.0,
+        "target_us_per_ms": 30.0,
     }
-    figures["ratio_to_floor"] = figures["step_per_ms"]["median_us"] / figures["floor"]["median_us"]
     path = write("plant_step", figures, out)
     if not quiet:
-        s, f = figures["step_per_ms"], figures["floor"]
-        print("plant, µs per 1 ms of simulated time; target ≤ 50 µs at the default settings")
-        print(
-            table(
-                [
-                    (
-                        "default (rk4, 1 substep)",
-                        f"{s['median_us']:.1f}",
-                        f"{s['p90_us']:.1f}",
-                        f"{s['p99_us']:.1f}",
-                        f"{figures['ratio_to_floor']:.1f}×",
-                    ),
-                    (
-                        "floor: bare Pinocchio calls",
-                        f"{f['median_us']:.1f}",
-                        f"{f['p90_us']:.1f}",
-                        f"{f['p99_us']:.1f}",
-                        "1.0×",
-                    ),
-                ],
-                ("", "median µs", "p90 µs", "p99 µs", "÷ floor"),
-            )
-        )
-        print(f"\nschemes (free fall, {accuracy_duration:g} s):")
+
+        def row(label, s, ratio=""):
+            return (label, *(f"{s[k]:.1f}" for k in ("median_us", "p90_us", "p99_us")), ratio)
+
+        c, p = engines["compiled"], engines["python"]
+        rows = [
+            row("compiled, from Python", c["step_per_ms"], f"{figures['speedup']:.1f}× faster"),
+            row("compiled, inside the kernel", c["in_kernel"]),
+            row("floor: its Pinocchio C++ calls", c["floor"]),
+            row("python reference", p["step_per_ms"]),
+            row("floor: its Pinocchio calls from Python", p["floor"]),
+        ]
+        print("plant, µs per 1 ms of simulated time (rk4, 1 substep); target: compiled ≤ 30 µs")
+        print(table(rows, ("", "median µs", "p90 µs", "p99 µs", "")))
+        print(f"\nschemes, python reference (free fall, {accuracy_duration:g} s):")
         print(
             table(
                 [

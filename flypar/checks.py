@@ -138,8 +138,9 @@ def check_trajectory(
         times = np.union1d(times, corners[corners <= duration])
     clearance = 2.0 * robot.params.arm_length
     q9 = np.zeros(9)
-    for t in times:
-        q9[list(Q_P)] = trajectory(float(t))[0]
+    desired = trajectory.evaluate(times)[0]
+    for t, q_p in zip(times, desired, strict=True):
+        q9[list(Q_P)] = q_p
         margin = abs(np.sin(q9[6]))
         if margin < threshold:
             raise TrajectoryError(

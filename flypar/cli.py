@@ -270,6 +270,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             disturbances=disturbances,
             disturbance_observer=not args.no_disturbance_observer,
             plant=args.plant,
+            engine=args.engine,
             progress=_progress(args),
         )
     except DivergenceError as exc:
@@ -476,6 +477,12 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
         choices=("pinocchio", "mujoco"),
         default="pinocchio",
         help="the simulator the controller flies: flypar's (default) or MuJoCo's",
+    )
+    parser.add_argument(
+        "--engine",
+        choices=("compiled", "python"),  # flypar.engine.ENGINES
+        default="compiled",
+        help="who computes the loop: the compiled engine (default) or the Python reference",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_disturbance_flags(parser)

@@ -39,7 +39,9 @@ plus the force loop, :class:`InteractionSettings`); along the wall it is the one
 measured (friction, cancelled).
 
 Every matrix comes from Pinocchio at the measured state, each tick, through
-:class:`~flypar.evaluator.ModelEvaluator` (the fast twin of :mod:`flypar.dynamics`).
+:func:`flypar.dynamics.tick_terms`. This module is the readable reference of the
+cascade; :class:`flypar.engine.CompiledController` runs the same tick in the compiled
+engine (``flypar/cpp/control.cpp``), and the tests hold the two equal.
 """
 
 from __future__ import annotations
@@ -51,9 +53,8 @@ from numpy.typing import ArrayLike
 
 from .allocation import Mixer
 from .config import TomlSettings
-from .dynamics import total_mass
+from .dynamics import tick_terms, total_mass
 from .errors import ParameterError
-from .evaluator import ModelEvaluator
 from .filters import FilteredDerivative
 from .model import PHI1, PHI2, Q_A, Q_P, Robot
 from .validation import as_vector, check_non_negative
@@ -236,7 +237,6 @@ class CascadeController:
         self._kp_p, self._kd_p = pd_gains(s.gains.chain, s.gains.damping)
         self._kp_x, self._kd_x = pd_gains(s.gains.lateral, s.gains.damping)
         self._kp_a, self._kd_a = s.gains.attitude()
-        self.evaluator = ModelEvaluator(robot)
         self._total_mass = total_mass(robot)
         self._drone_mass = robot.params.drone_mass
         self._offsets = np.array(robot.params.offsets)
@@ -287,7 +287,7 @@ class CascadeController:
         q_p_d = as_vector(q_p_desired, 4, "q_p_desired")
         qd_p_d = as_vector(qd_p_desired, 4, "qd_p_desired")
         qdd_p_d = as_vector(qdd_p_desired, 4, "qdd_p_desired")
-        terms = self._terms = self.evaluator.tick_terms(q9, v9)  # Pinocchio, at the measured state
+        terms = self._terms = tick_terms(self.robot, q9, v9)  # Pinocchio, at the measured state
         F_known = None if tool_force is None else as_vector(tool_force, 3, "tool_force")
         F_inv, F_seen = F_known, None
         if contact is None:
@@ -337,7 +337,7 @@ class CascadeController:
         asked = u_p if b is None else u_p - b[self._q_p]  # the model's share of u_p
         f_u = terms.M_t @ asked + terms.c_t  # eq. (22), lower line
         if F is not None:  # eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
-            f_u = f_u - terms.J_pT_lu.solve(np.array([F[1], F[2], 0.0, 0.0]))
+            f_u = f_u - terms.solve_J_pT(np.array([F[1], F[2], 0.0, 0.0]))
         rolls = q9[self._rolls]
         f = -np.sin(rolls) * f_u[self._fy] + np.cos(rolls) * f_u[self._fz]  # eq. (22)
         u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
@@ -368,7 +368,7 @@ class CascadeController:
         if b is not None:  # b's normal part at the tool: regulated by the force loop, not cancelled
             E_F = np.zeros(9)
             E_F[:3] = unexplained
-            b = b - terms.M_llt.solve(E_F)
+            b = b - terms.solve_M(E_F)
         speed = float(v9[1:3] @ n_yz)  # of the tool towards the wall (m/s)
         along = u_tool - (u_tool @ n_yz) * n_yz
         error = contact.force_desired + float(F_seen @ n)  # F_d − the normal force
@@ -398,7 +398,7 @@ class CascadeController:
         with Λ = ((M⁻¹)_tool)⁻¹ the tool's apparent inertia (at the last tick's state
         unless ``terms`` are given)."""
         terms = self._terms if terms is None else terms
-        M_inv_tool = terms.M_llt.solve(self._E_tool)[:3]
+        M_inv_tool = terms.solve_M(self._E_tool)[:3]
         return np.linalg.solve(M_inv_tool, b[:3])
 
     def lateral_loop(self, terms, q9, f) -> float:
@@ -451,4 +451,4 @@ class CascadeController:
         generalized = terms.J_f.T @ wrench[:, 2] + terms.J_tau.T @ wrench[:, 3:].ravel()
         if F is not None:
             generalized[:3] += F
-        return terms.M_llt.solve(generalized - terms.c)
+        return terms.solve_M(generalized - terms.c)

@@ -33,8 +33,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .coordinates import PHI, PHI1, PHI2, PSI, Q_A, Q_P, THETA, X
 from .kinematics import chain_jacobian_from, check_singularity, planar_projection
-from .model import PHI, PHI1, PHI2, PSI, Q_A, Q_P, THETA, X
 from .validation import as_vector
 
 if TYPE_CHECKING:
@@ -262,13 +262,85 @@ def passive_chain_model(
     """
     q9, v9 = _planar(q9, v9)
     check_singularity(q9)
+    M_t, c_t, _ = _passive_chain(robot, q9, v9)
+    return M_t, c_t
+
+
+def _passive_chain(robot: Robot, q9: np.ndarray, v9: np.ndarray):
+    """M_t, c_t of eq. (11) and J_p of eq. (2) at a planar (q9, v9), unchecked."""
     state = evaluate_state(robot, q9, v9)
     J_p, drift = _chain_jacobian_and_drift(robot, state)
     M_p, c_p = _chain_terms(robot, state)
     m, g = robot.params.drone_mass, robot.params.gravity
-    M_t = np.linalg.solve(J_p.T, M_p) + m * J_p
+    M_t = np.linalg.solve(J_p.T, M_p) + m * J_p  # eq. (11)
     c_t = np.linalg.solve(J_p.T, c_p) + m * (drift - np.array([0.0, -g, 0.0, -g]))
-    return M_t, c_t
+    return M_t, c_t, J_p
+
+
+# ---------------------------------------------------------------------------
+# One control tick's terms (the compiled engine mirrors this: flypar/cpp/dynamics.cpp)
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TickTerms:
+    """Every model term one tick of the cascade needs, at one measured state.
+
+    Attributes
+    ----------
+    M_t : (4, 4), c_t : (4,) eq. (11), at the plane's projection.
+    c : (9,) eq. (14).
+    J_f : (2, 9), J_tau : (6, 9) eq. (17).
+    M_inv_a : (4, 9) eq. (16); A_tau : (4, 6) eq. (17).
+    A_tau_pinv : (6, 4) the minimum-norm pseudo-inverse ``A_τᵀ (A_τ A_τᵀ)⁻¹`` (eq. 28).
+    M : (9, 9) eq. (14); J_p : (4, 4) eq. (2), at the plane's projection.
+    x_G, vx_G : the CoM along x (m) and its rate (m/s), eq. (18)-(20).
+    """
+
+    M_t: np.ndarray
+    c_t: np.ndarray
+    c: np.ndarray
+    J_f: np.ndarray
+    J_tau: np.ndarray
+    M_inv_a: np.ndarray
+    A_tau: np.ndarray
+    A_tau_pinv: np.ndarray
+    M: np.ndarray
+    J_p: np.ndarray
+    x_G: float
+    vx_G: float
+
+    def solve_M(self, b: np.ndarray) -> np.ndarray:
+        """M⁻¹ b (eq. 15)."""
+        return np.linalg.solve(self.M, b)
+
+    def solve_J_pT(self, b: np.ndarray) -> np.ndarray:
+        """J_p⁻ᵀ b (eq. 7)."""
+        return np.linalg.solve(self.J_p.T, b)
+
+
+def tick_terms(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> TickTerms:
+    """The :class:`TickTerms` at the measured (q9, v9) (9,), from the functions above.
+
+    No singularity check: the control loop stops a run at the singular band itself.
+    """
+    M_t, c_t, J_p = _passive_chain(robot, *_planar(q9, v9))
+    full = full_dynamics(robot, q9, v9)
+    A_tau = full.A_tau
+    A_tau_pinv = A_tau.T @ np.linalg.inv(A_tau @ A_tau.T)  # eq. (28), minimum norm
+    com, vcom = center_of_mass(robot, q9, v9)
+    return TickTerms(
+        M_t=M_t,
+        c_t=c_t,
+        c=full.c,
+        J_f=full.J_f,
+        J_tau=full.J_tau,
+        M_inv_a=full.M_inv_a,
+        A_tau=A_tau,
+        A_tau_pinv=A_tau_pinv,
+        M=full.M,
+        J_p=J_p,
+        x_G=float(com[0]),
+        vx_G=float(vcom[0]),
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -308,6 +380,7 @@ __all__ = [
     "PSI_MATRIX",
     "FullDynamics",
     "State",
+    "TickTerms",
     "center_of_mass",
     "chain_dynamics",
     "chain_joint_forces",
@@ -320,5 +393,6 @@ __all__ = [
     "nonlinear_effects",
     "passive_chain_model",
     "rotation_inverse",
+    "tick_terms",
     "total_mass",
 ]

@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from .errors import DivergenceError, InputError
-from .sim import _advance, _finish, _last_row, _prepare, _run_tick
+from .sim import _prepare
 
 try:
     import gymnasium
@@ -84,7 +84,8 @@ class FlyparEnv(gymnasium.Env):
                 raise InputError(f"{name} is not an environment option (give reset(seed=...))")
         self.scenario, self.action_kind, self.hold = scenario, action, hold
         self.simulate_options = simulate_options
-        self._run = _prepare(scenario, seed=0, **simulate_options)  # checks the options once
+        # checks the options once; the policy acts between the loop's tick and its advance
+        self._run = _prepare(scenario, seed=0, stepwise=True, **simulate_options)
         p = self._run.robot.params
         self._limits = (p.rotor_force_min, p.rotor_force_max)
         if action == "residual":
@@ -101,7 +102,7 @@ class FlyparEnv(gymnasium.Env):
         super().reset(seed=seed)
         if seed is None:
             seed = int(self.np_random.integers(0, 2**31 - 1))
-        self._run = _prepare(self.scenario, seed=int(seed), **self.simulate_options)
+        self._run = _prepare(self.scenario, seed=int(seed), stepwise=True, **self.simulate_options)
         self._k = 0
         self._started = time.perf_counter()
         failure = self._tick(0)
@@ -126,7 +127,8 @@ class FlyparEnv(gymnasium.Env):
             if not np.array_equal(forces, command):  # the policy's, not the cascade's
                 run.log["rotor_forces_commanded"][k] = forces
                 run.loop.observer.predicted = run.loop.cascade.predict(forces)
-            failure = _advance(k, run, forces)
+            run.k = k
+            failure = run.advance(forces)
             reward += self._reward(k)
             if failure is None:
                 self._k = k + 1
@@ -146,8 +148,8 @@ class FlyparEnv(gymnasium.Env):
 
     # -- the loop -----------------------------------------------------------------
     def _tick(self, k: int):
-        run = self._run
-        return _run_tick(k, run.options, run.plant, run.loop, run.trajectory, run.log)
+        self._run.k = k
+        return self._run.tick()
 
     def _observation(self, k: int) -> np.ndarray:
         log = self._run.log
@@ -177,11 +179,12 @@ class FlyparEnv(gymnasium.Env):
 
     def _result(self, failure):
         run = self._run
+        run.k = self._k
         if failure is None:
-            _last_row(self._k, run)
-            return _finish(run, self._k + 1, None, time.perf_counter() - self._started)
+            run.last_row()
+        run.k, run.failure = self._k + 1, failure
         try:
-            _finish(run, self._k + 1, failure, time.perf_counter() - self._started)
+            return run.result(time.perf_counter() - self._started)
         except DivergenceError as exc:  # it holds the log up to the failure
             return exc.result
         return None  # pragma: no cover

@@ -61,6 +61,11 @@ class SchedulerError(FlyparError, ConnectionError):
     """A Dask scheduler cannot be reached."""
 
 
+class EngineError(FlyparError, RuntimeError):
+    """The compiled engine (``engine="compiled"``) is not built, or was built against
+    another Pinocchio than the one installed; the message says how to build it."""
+
+
 class InputError(FlyparError, ValueError):
     """An array passed to a public function has the wrong shape or holds NaN or inf."""
 

@@ -13,8 +13,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .coordinates import PSI, Q21, Q_P, THETA, X
 from .errors import SingularityError
-from .model import PSI, Q21, Q_P, THETA, X
 from .validation import as_vector
 
 if TYPE_CHECKING:

@@ -28,6 +28,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import dynamics as _dynamics
+from . import kinematics as _kinematics
+from .coordinates import COORDINATES, PHI, PHI1, PHI2, PSI, Q21, Q_A, Q_P, THETA, X, Y, Z
 from .errors import ModelMismatchError, ResourceError
 from .params import RobotParams, example_robot_data_share
 from .urdf import CUT_FRAMES, urdf_string
@@ -36,16 +39,26 @@ from .validation import as_vector
 if TYPE_CHECKING:
     from .dynamics import FullDynamics
 
-#: Names of the nine paper coordinates, in order (m for x, y, z; rad for the rest).
-COORDINATES = ("x", "y", "z", "psi", "theta", "phi", "q21", "phi1", "phi2")
-#: Index of each paper coordinate in q9.
-X, Y, Z, PSI, THETA, PHI, Q21, PHI1, PHI2 = range(9)
 _IDENTITY_XYZQUAT = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-
-#: Planar passive-chain coordinates q_p = [y, z, φ, q21] (indices into q9).
-Q_P = (Y, Z, PHI, Q21)
-#: Attitude coordinates q_a = [ψ, θ, φ1, φ2] (indices into q9).
-Q_A = (PSI, THETA, PHI1, PHI2)
+__all__ = [
+    "COORDINATES",
+    "PHI",
+    "PHI1",
+    "PHI2",
+    "PSI",
+    "Q21",
+    "Q_A",
+    "Q_P",
+    "THETA",
+    "X",
+    "Y",
+    "Z",
+    "Robot",
+    "default_configuration",
+    "load_robot",
+    "load_visual_model",
+    "model_difference",
+]
 
 
 def default_configuration() -> np.ndarray:
@@ -316,15 +329,11 @@ class Robot:
     # -- kinematics (paper §2), see flypar.kinematics ------------------------
     def joint_positions(self, q9: ArrayLike) -> dict[str, np.ndarray]:
         """World positions (m) of joints ①, ②, ③ and the drones' CoMs: keys r1, r2, r3, G1, G2."""
-        from .kinematics import joint_positions
-
-        return joint_positions(self, q9)
+        return _kinematics.joint_positions(self, q9)
 
     def drone_jacobian(self, q9: ArrayLike) -> np.ndarray:
         """J (12, 9) of eq. (1): v9 → the drones' body twists at G1, G2 (linear first)."""
-        from .kinematics import drone_jacobian
-
-        return drone_jacobian(self, q9)
+        return _kinematics.drone_jacobian(self, q9)
 
     def chain_jacobian(self, q9: ArrayLike) -> np.ndarray:
         """J_p (4, 4) of eq. (2): dq_p/dt → planar velocities of joints ① and ②.
@@ -332,52 +341,36 @@ class Robot:
         Eq. (2) lives in the vertical plane: off the plane it is evaluated at
         the projection x = ψ = θ = 0.
         """
-        from .kinematics import chain_jacobian
-
-        return chain_jacobian(self, q9)
+        return _kinematics.chain_jacobian(self, q9)
 
     def singularity_margin(self, q9: ArrayLike) -> float:
         """|sin q21|: 0 at the Type-2 singularity (links aligned), 1 farthest from it."""
-        from .kinematics import singularity_margin
-
-        return singularity_margin(q9)
+        return _kinematics.singularity_margin(q9)
 
     def check_singularity(self, q9: ArrayLike, threshold: float | None = None) -> None:
         """Raise :class:`~flypar.errors.SingularityError` if |sin q21| < ``threshold``."""
-        from .kinematics import check_singularity
-
-        check_singularity(q9, threshold)
+        _kinematics.check_singularity(q9, threshold)
 
     # -- dynamics (paper §3), see flypar.dynamics ---------------------------
     def mass_matrix(self, q9: ArrayLike) -> np.ndarray:
         """M (9, 9) of eq. (14) in the paper's coordinates."""
-        from .dynamics import mass_matrix
-
-        return mass_matrix(self, q9)
+        return _dynamics.mass_matrix(self, q9)
 
     def nonlinear_effects(self, q9: ArrayLike, v9: ArrayLike) -> np.ndarray:
         """c (9,) of eq. (14): gravity, Coriolis and centrifugal effects."""
-        from .dynamics import nonlinear_effects
-
-        return nonlinear_effects(self, q9, v9)
+        return _dynamics.nonlinear_effects(self, q9, v9)
 
     def full_dynamics(self, q9: ArrayLike, v9: ArrayLike) -> FullDynamics:
         """M, c, J, J_τ, J_f, M_inv,a, A_τ of eq. (14)–(17), as a :class:`FullDynamics`."""
-        from .dynamics import full_dynamics
-
-        return full_dynamics(self, q9, v9)
+        return _dynamics.full_dynamics(self, q9, v9)
 
     def chain_dynamics(self, q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """M_p (4, 4), c_p (4,) of eq. (6): the planar chain alone, at the plane's projection."""
-        from .dynamics import chain_dynamics
-
-        return chain_dynamics(self, q9, v9)
+        return _dynamics.chain_dynamics(self, q9, v9)
 
     def passive_chain_model(self, q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """M_t (4, 4), c_t (4,) of eq. (11), evaluated at the projection x = ψ = θ = 0."""
-        from .dynamics import passive_chain_model
-
-        return passive_chain_model(self, q9, v9)
+        return _dynamics.passive_chain_model(self, q9, v9)
 
     def summary(self) -> str:
         """A short human-readable description of the model."""

@@ -79,7 +79,24 @@ class PlantSettings:
             raise InputError(f"scheme must be one of {sorted(SCHEMES)}, got {self.scheme!r}")
 
 
-class Plant:
+class PaperState:
+    """``q9`` and ``v9`` of a plant's :meth:`paper_state` (shared by both engines' plants)."""
+
+    def paper_state(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def q9(self) -> np.ndarray:
+        """The paper's coordinates (9,) (m, rad)."""
+        return self.paper_state()[0]
+
+    @property
+    def v9(self) -> np.ndarray:
+        """Their time derivatives (9,) (m/s, rad/s)."""
+        return self.paper_state()[1]
+
+
+class Plant(PaperState):
     """Simulated robot: constrained forward dynamics on the same Pinocchio model.
 
     Parameters
@@ -179,16 +196,6 @@ class Plant:
         if self._paper_state is None:
             self._paper_state = self.robot.from_pinocchio(self._q, self._v)
         return self._paper_state[0].copy(), self._paper_state[1].copy()
-
-    @property
-    def q9(self) -> np.ndarray:
-        """The paper's coordinates (9,) (m, rad)."""
-        return self.paper_state()[0]
-
-    @property
-    def v9(self) -> np.ndarray:
-        """Their time derivatives (9,) (m/s, rad/s)."""
-        return self.paper_state()[1]
 
     @property
     def constraint_residual(self) -> float:

@@ -43,6 +43,7 @@ from .control import (
     Gains,
 )
 from .disturbances import Disturbances, Wind, external_forces
+from .engine import CompiledController, CompiledEstimator, CompiledPlant, check_engine, kernel
 from .errors import (
     DivergenceError,
     InputError,
@@ -157,6 +158,8 @@ class SimulationOptions:
     """Whether the controller read a force sensor at the tool (runs with walls)."""
     plant: str = "pinocchio"
     """The simulator of the robot: flypar's Pinocchio plant, or MuJoCo (:data:`PLANTS`)."""
+    engine: str = "compiled"
+    """Who computed the loop: the compiled engine or the Python reference (:mod:`flypar.engine`)."""
 
 
 @dataclass
@@ -377,6 +380,7 @@ def simulate(
     mode: str | None = None,
     push: PushPlan | None = None,
     plant: str = "pinocchio",
+    engine: str = "compiled",
     progress: bool = False,
 ) -> Result:
     """Run one of the paper's closed-loop experiments, or the push on a wall.
@@ -436,6 +440,10 @@ def simulate(
     disturbance_observer : bool, optional
         Estimate and cancel the acceleration the model does not explain; default:
         that of ``estimator`` (on unless it says otherwise).
+    engine : {"compiled", "python"}
+        Who computes the loop: the compiled engine (:mod:`flypar.engine`, C++ on
+        Pinocchio's C++ API, the default) or the readable Python reference
+        (:mod:`flypar.control`, :mod:`flypar.plant`). The tests hold them equal.
     progress : bool
         Show a progress bar.
 
@@ -445,6 +453,8 @@ def simulate(
 
     Raises
     ------
+    EngineError
+        ``engine="compiled"`` when the compiled engine is not built (the message says how).
     InputError
         Before the run: a bad option (a noise above :data:`NOISE_MAX`, a malformed ``window``).
     ParameterError
@@ -460,7 +470,7 @@ def simulate(
         If the run diverges (NaN, loop opened, tracking error above ``divergence_bound``,
         chain in the singular band); its ``result`` holds the log up to then.
     """
-    run = _prepare(
+    loop = _prepare(
         scenario,
         params=params,
         t_e=t_e,
@@ -485,49 +495,9 @@ def simulate(
         mode=mode,
         push=push,
         plant=plant,
+        engine=engine,
     )
-    options, plant, loop, log, task = run.options, run.plant, run.loop, run.log, run.task
-    n = run.n
-    bar = _progress(n, options, progress)
-    started = time.perf_counter()
-    failure = None
-    rows = n + 1
-    try:
-        for k in range(n + 1):
-            failure = _run_tick(k, options, plant, loop, run.trajectory, log)
-            if failure is None and task is not None and task.finished(k * options.dt):
-                rows = k + 1
-                n = k
-            if failure is None and k < n:
-                failure = _advance(k, run, log["rotor_forces_commanded"][k])
-            elif failure is None:  # the last row
-                _last_row(k, run)
-            if failure is not None:
-                break
-            if bar is not None and k % 100 == 0:
-                bar.update(min(100, n + 1 - k))
-            if k == n:
-                break
-    finally:
-        if bar is not None:
-            bar.close()
-    return _finish(run, rows, failure, time.perf_counter() - started)
-
-
-@dataclass
-class _Run:
-    """A closed-loop run ready to go: what :func:`simulate` and :mod:`flypar.envs` drive."""
-
-    options: SimulationOptions
-    robot: Robot
-    different_plant: RobotParams | None
-    plant: object
-    loop: _Loop
-    trajectory: Trajectory
-    task: PushTask | None
-    log: dict
-    n: int
-    """The run's last tick (at most)."""
+    return loop.run(progress)
 
 
 def _prepare(
@@ -556,11 +526,19 @@ def _prepare(
     mode: str | None = None,
     push: PushPlan | None = None,
     plant: str = "pinocchio",
-) -> _Run:
-    """Check the options and build the plant, the loop and the log of a run (see simulate)."""
+    engine: str = "compiled",
+    stepwise: bool = False,
+) -> SimulationLoop:
+    """Check the options and build the plant, the loop and the log of a run (see simulate).
+
+    ``stepwise``: a loop whose tick and advance can be called apart (flypar.envs), the
+    Python loop around the engine's parts; otherwise the compiled engine runs the whole
+    loop in the kernel when it can (a scenario without a task, on flypar's plant).
+    """
     scenario = _ALIASES.get(scenario, scenario)
     if plant not in PLANTS:
         raise InputError(f"unknown plant {plant!r}; choose one of {PLANTS}")
+    check_engine(engine)
     if disturbances is None:
         disturbances = Disturbances()
     elif not isinstance(disturbances, Disturbances):
@@ -617,6 +595,7 @@ def _prepare(
         interaction_mode=settings.interaction.mode,
         force_sensor=sensor_settings.force_sensor,
         plant=plant,
+        engine=engine,
     )
     _check_options(options)
     if robot is None:
@@ -659,27 +638,26 @@ def _prepare(
             check_push(robot, task)
         else:
             check_clearance(robot, planned_poses(trajectory, options.duration), walls)
+    compiled = engine == "compiled"
     if options.plant == "mujoco":
         from .mujoco_plant import MujocoPlant
 
-        plant = MujocoPlant(
-            plant_robot,
-            dt=options.dt,
-            rotor_time_constant=disturbances.rotor_time_constant,
-            environment=walls,
-        )
+        plant_class = MujocoPlant
     else:
-        plant = Plant(
-            plant_robot,
-            dt=options.dt,
-            rotor_time_constant=disturbances.rotor_time_constant,
-            environment=walls,
-        )
+        plant_class = CompiledPlant if compiled else Plant
+    plant = plant_class(
+        plant_robot,
+        dt=options.dt,
+        rotor_time_constant=disturbances.rotor_time_constant,
+        environment=walls,
+    )
     plant.reset(start_q9)
-    loop = _Loop(
+    parts = _Loop(
         Sensors(sensor_settings),
-        StateEstimator(sensor_settings, options.dt, estimator_settings),
-        CascadeController(robot, settings),
+        (CompiledEstimator if compiled else StateEstimator)(
+            sensor_settings, options.dt, estimator_settings
+        ),
+        (CompiledController if compiled else CascadeController)(robot, settings),
         disturbances,
         Wind(
             disturbances.wind_std,
@@ -698,85 +676,17 @@ def _prepare(
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
     log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
     log["in_contact"] = np.zeros(n + 1, dtype=bool)
-    return _Run(options, robot, different_plant, plant, loop, trajectory, task, log, n)
-
-
-def _advance(k: int, run: _Run, rotor_forces: np.ndarray):
-    """Step the plant from tick ``k`` to ``k + 1`` with ``rotor_forces`` (8,) held, and log
-    what it applied; return a failure or None."""
-    plant, loop, log, options = run.plant, run.loop, run.log, run.options
-    failure = None
-    clipped_before = len(plant.saturations)
-    external = external_forces(loop.disturbances, k * options.dt, loop.wind)
-    try:
-        plant.step(rotor_forces, external_forces=external)
-    except SimulationError as exc:  # NaN state, loop opened
-        reason = "nan" if "NaN" in str(exc) else "loop_residual"
-        failure = (k + 1, str(exc).split(": ", 1)[-1], reason)
-    new = plant.saturations[clipped_before:]
-    saturation = new[0] if new else None
-    # the plant clips before it integrates: what it applied, even if it failed
-    log["rotor_forces"][k] = plant.clipped_rotor_forces
-    log["rotor_forces_applied"][k] = plant.applied_rotor_forces
-    if external is not None:
-        log["external_forces"][k] = external
-    if saturation is not None:
-        log["saturated"][k, list(saturation.rotors)] = True
-    return failure
-
-
-def _last_row(k: int, run: _Run) -> None:
-    """The last row of the log: what the plant would apply."""
-    log, plant = run.log, run.plant
-    clipped = run.loop.cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
-    log["rotor_forces"][k] = clipped
-    log["rotor_forces_applied"][k] = clipped if plant.rotor_lag is None else plant.rotor_lag.forces
-    log["external_forces"][k] = log["external_forces"][k - 1] if k else 0.0
-
-
-def _finish(run: _Run, rows: int, failure, wall: float) -> Result:
-    """The run's Result from its first ``rows`` log rows; a DivergenceError for a failure."""
-    options, log, task = run.options, run.log, run.task
-    phases = None if task is None else dict(task.phases)
-    if failure is not None:
-        rows, message, reason = failure
-        when = rows * options.dt
-        partial = None
-        if rows > 0:
-            partial = Result(
-                options=options,
-                params=run.robot.params,
-                plant_params=run.different_plant,
-                trajectory=run.trajectory,
-                phases=phases,
-                **{name: column[:rows] for name, column in log.items()},
-            )
-            partial.summary = summarize(partial, wall_time=wall)
-            partial.summary["diverged"] = {"time_s": when, "reason": reason, "message": message}
-        raise DivergenceError(
-            f"the run diverged: {message}; the log up to t = {max(rows - 1, 0) * options.dt:.3f} s"
-            " is kept",
-            when,
-            reason,
-            partial,
-        )
-    if task is not None:
-        options = replace(options, duration=float((rows - 1) * options.dt))
-    result = Result(
-        options=options,
-        params=run.robot.params,
-        plant_params=run.different_plant,
-        trajectory=run.trajectory,
-        phases=phases,
-        **{name: column[:rows] for name, column in log.items()},
-    )
-    result.summary = summarize(result, wall_time=wall)
-    return result
+    # the whole loop in the kernel when nothing in it needs Python (the push's task does)
+    in_kernel = compiled and not stepwise and task is None and options.plant == "pinocchio"
+    kind = CompiledLoop if in_kernel else None
+    kind = kind or SimulationLoop
+    return kind(options, robot, different_plant, plant, parts, trajectory, task, log, n)
 
 
 def _effector_error(q9: np.ndarray, q_p_desired: np.ndarray) -> float:
     """Distance (m) of the tool p3 = (x, y, z) from its desired (0, y^d, z^d)."""
-    return math.sqrt(q9[0] ** 2 + (q9[1] - q_p_desired[0]) ** 2 + (q9[2] - q_p_desired[1]) ** 2)
+    dy, dz = q9[1] - q_p_desired[0], q9[2] - q_p_desired[1]
+    return math.sqrt(q9[0] * q9[0] + dy * dy + dz * dz)  # products, as the kernel computes it
 
 
 @dataclass
@@ -810,117 +720,340 @@ class _Loop:
         return q_m, self.measurements[0]
 
 
-def _run_tick(k, options, plant, loop, trajectory, log):
-    """Measure, estimate, control and log tick ``k``; return a failure or None.
+#: Ticks the compiled loop runs per call into the kernel (the progress bar's step).
+KERNEL_CHUNK = 500
 
-    A failure is ``(rows kept, message, reason)``: the tick's state is out of
-    bounds, and the log keeps the ``k`` complete rows before it.
+
+@dataclass
+class SimulationLoop:
+    """One closed-loop run, tick by tick: what :func:`simulate` and :mod:`flypar.envs` drive.
+
+    Each :meth:`step` is one control period: the sensors measure the plant, the
+    estimator fuses the measurement, the cascade computes the rotor forces, the
+    log gets its row, and the plant advances ``dt`` with those forces held. This
+    is the Python reference of the loop; :class:`CompiledLoop` runs the same
+    steps in the kernel (``flypar/cpp/loop.cpp``). Build one with the options of
+    :func:`simulate` through ``flypar.sim._prepare``.
     """
-    t = k * options.dt
-    q9, v9 = plant.paper_state()
-    if loop.task is None:
-        desired, rate, acceleration = loop.reference = trajectory(t)
-        failure = _out_of_bounds(k, q9, desired, options)
-        if failure is not None:
-            return failure
-    observer = loop.observer
-    q_m, q_seen = loop.measure(q9)
-    q_e, v_e = observer.update(q_seen, observer.predicted)
-    b = observer.b if observer.disturbance_gain is not None else None
-    contact = None
-    if loop.walls:
-        contact, failure = _contact_tick(k, t, q9, q_e, loop, plant, log)
-        if failure is not None:
-            return failure
-        if loop.task is not None:
-            desired, rate, acceleration = loop.reference
+
+    options: SimulationOptions
+    robot: Robot
+    different_plant: RobotParams | None
+    plant: object
+    parts: _Loop
+    trajectory: Trajectory
+    task: PushTask | None
+    log: dict
+    n: int
+    """The run's last tick (at most; the push ends it earlier)."""
+    k: int = 0
+    """The next tick."""
+    failure: tuple | None = None
+    """``(rows kept, message, reason)`` once the run has failed."""
+
+    @property
+    def loop(self) -> _Loop:
+        """The robot's computer (sensors, estimator, cascade) and the wind."""
+        return self.parts
+
+    @property
+    def done(self) -> bool:
+        """Whether the run has ended (its last tick logged, or a failure)."""
+        return self.failure is not None or self.k > self.n
+
+    def step(self) -> tuple | None:
+        """Run tick :attr:`k` and the plant up to the next one; return a failure or None."""
+        k = self.k
+        failure = self.tick()
+        if failure is None and self.task is not None and self.task.finished(k * self.options.dt):
+            self.n = k
+        if failure is None:
+            if k < self.n:
+                failure = self.advance(self.log["rotor_forces_commanded"][k])
+            else:
+                self.last_row()
+        self.k = k + 1
+        self.failure = failure
+        return failure
+
+    def run(self, progress: bool = False) -> Result:
+        """Step to the end and return the :class:`Result` (a DivergenceError on a failure)."""
+        bar = _progress(self.n, self.options, progress)
+        started = time.perf_counter()
+        try:
+            while not self.done:
+                self.step()
+                if bar is not None and self.k % 100 == 0:
+                    bar.update(self.k - bar.n)
+        finally:
+            if bar is not None:
+                bar.update(self.k - bar.n)
+                bar.close()
+        return self.result(time.perf_counter() - started)
+
+    # -- the parts of one step (flypar.envs calls them itself) -----------------
+    def tick(self) -> tuple | None:
+        """Measure, estimate, control and log tick :attr:`k`; return a failure or None.
+
+        A failure is ``(rows kept, message, reason)``: the tick's state is out of
+        bounds, and the log keeps the ``k`` complete rows before it.
+        """
+        k, options, plant, loop, log = self.k, self.options, self.plant, self.parts, self.log
+        t = k * options.dt
+        q9, v9 = plant.paper_state()
+        if loop.task is None:
+            desired, rate, acceleration = loop.reference = self.trajectory(t)
             failure = _out_of_bounds(k, q9, desired, options)
             if failure is not None:
                 return failure
-    out = loop.cascade.step(q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force)
-    observer.predicted = out.predicted_acceleration
-    if loop.task is not None:
-        if contact is not None:
-            log["force_measured"][k] = float(out.contact_force @ loop.task.wall.n)
-        elif not loop.sensor.settings.force_sensor and b is not None:
-            # the contact as the disturbance estimate sees it, for the next tick's search
-            loop.tool_force_estimate = loop.cascade.unexplained_tool_force(b)
-    row = {
-        "t": t,
-        "q": q9,
-        "v": v9,
-        "q_measured": q_m,
-        "q_estimated": q_e,
-        "v_estimated": v_e,
-        "q_p_desired": desired,
-        "roll_desired": out.attitude_desired[2:],
-        "attitude_desired": out.attitude_desired,
-        "thrusts": out.thrusts,
-        "torques": out.torques,
-        "rotor_forces_commanded": out.rotor_forces,
-        "q_p_error": q9[list(Q_P)] - desired,
-        "drone_rates": v9[[PHI1, PHI2]],
-        "loop_residual": plant.constraint_residual,
-    }
-    if b is not None:
-        row["disturbance_estimated"] = b
-    row["effector_error"] = _effector_error(q9, desired)
-    for name, value in row.items():
-        log[name][k] = value
-    return None
+        observer = loop.observer
+        q_m, q_seen = loop.measure(q9)
+        q_e, v_e = observer.update(q_seen, observer.predicted)
+        b = observer.b if observer.disturbance_gain is not None else None
+        contact = None
+        if loop.walls:
+            contact, failure = self._contact_tick(t, q9, q_e)
+            if failure is not None:
+                return failure
+            if loop.task is not None:
+                desired, rate, acceleration = loop.reference
+                failure = _out_of_bounds(k, q9, desired, options)
+                if failure is not None:
+                    return failure
+        out = loop.cascade.step(q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force)
+        observer.predicted = out.predicted_acceleration
+        if loop.task is not None:
+            if contact is not None:
+                log["force_measured"][k] = float(out.contact_force @ loop.task.wall.n)
+            elif not loop.sensor.settings.force_sensor and b is not None:
+                # the contact as the disturbance estimate sees it, for the next tick's search
+                loop.tool_force_estimate = loop.cascade.unexplained_tool_force(b)
+        row = {
+            "t": t,
+            "q": q9,
+            "v": v9,
+            "q_measured": q_m,
+            "q_estimated": q_e,
+            "v_estimated": v_e,
+            "q_p_desired": desired,
+            "roll_desired": out.attitude_desired[2:],
+            "attitude_desired": out.attitude_desired,
+            "thrusts": out.thrusts,
+            "torques": out.torques,
+            "rotor_forces_commanded": out.rotor_forces,
+            "q_p_error": q9[list(Q_P)] - desired,
+            "drone_rates": v9[[PHI1, PHI2]],
+            "loop_residual": plant.constraint_residual,
+        }
+        if b is not None:
+            row["disturbance_estimated"] = b
+        row["effector_error"] = _effector_error(q9, desired)
+        for name, value in row.items():
+            log[name][k] = value
+        return None
+
+    def _contact_tick(self, t: float, q9: np.ndarray, q_e: np.ndarray):
+        """The contact part of tick :attr:`k`: the plant's contact, the force sensor, the task.
+
+        Returns ``(ContactReference or None, failure or None)``; with a task, leaves
+        the tick's reference (q_p^d, q̇_p^d, q̈_p^d) in ``loop.reference``.
+        """
+        k, loop, log = self.k, self.parts, self.log
+        F_true = self.plant.contact_force()
+        log["contact_force"][k] = F_true
+        log["in_contact"][k] = any(wall.penetration(q9[:3]) > 0.0 for wall in loop.walls)
+        sensed = loop.sensor.settings.force_sensor
+        F_seen = loop.tool_force = loop.sensor.measure_force(F_true) if sensed else None
+        task = loop.task
+        if task is None:
+            return None, None
+        if task.contact_missed(t):
+            return None, (
+                k,
+                f"no contact found {task.plan.approach_limit:g} m beyond the wall's face",
+                "no_contact",
+            )
+        seen = loop.tool_force_estimate if F_seen is None else F_seen
+        normal_force = float(seen @ task.wall.n)
+        desired, rate, acceleration, force, touch, speed, steady = task.reference(
+            t, q_e, normal_force
+        )
+        loop.reference = (desired, rate, acceleration)
+        log["force_measured"][k] = normal_force
+        if force is None:
+            return None, None
+        log["force_desired"][k] = force
+        return ContactReference(task.n_in, force, touch, speed, steady), None
+
+    def advance(self, rotor_forces: np.ndarray) -> tuple | None:
+        """Step the plant from tick :attr:`k` to the next with ``rotor_forces`` (8,) held,
+        and log what it applied; return a failure or None."""
+        k, plant, loop, log = self.k, self.plant, self.parts, self.log
+        failure = None
+        clipped_before = len(plant.saturations)
+        external = external_forces(loop.disturbances, k * self.options.dt, loop.wind)
+        try:
+            plant.step(rotor_forces, external_forces=external)
+        except SimulationError as exc:  # NaN state, loop opened
+            reason = "nan" if "NaN" in str(exc) else "loop_residual"
+            failure = (k + 1, str(exc).split(": ", 1)[-1], reason)
+        new = plant.saturations[clipped_before:]
+        saturation = new[0] if new else None
+        # the plant clips before it integrates: what it applied, even if it failed
+        log["rotor_forces"][k] = plant.clipped_rotor_forces
+        log["rotor_forces_applied"][k] = plant.applied_rotor_forces
+        if external is not None:
+            log["external_forces"][k] = external
+        if saturation is not None:
+            log["saturated"][k, list(saturation.rotors)] = True
+        return failure
+
+    def last_row(self) -> None:
+        """The last row of the log (tick :attr:`k`): what the plant would apply."""
+        k, log, plant = self.k, self.log, self.plant
+        clipped = self.parts.cascade.mixer.clip(log["rotor_forces_commanded"][k])[0]
+        log["rotor_forces"][k] = clipped
+        lag = plant.rotor_lag
+        log["rotor_forces_applied"][k] = clipped if lag is None else lag.forces
+        log["external_forces"][k] = log["external_forces"][k - 1] if k else 0.0
+
+    def result(self, wall: float) -> Result:
+        """The run's Result so far; a DivergenceError (carrying it) after a failure."""
+        options, task = self.options, self.task
+        phases = None if task is None else dict(task.phases)
+        if self.failure is not None:
+            rows, message, reason = self.failure
+            when = rows * options.dt
+            partial = None
+            if rows > 0:
+                partial = self._result(options, rows, phases, wall)
+                partial.summary["diverged"] = {"time_s": when, "reason": reason, "message": message}
+            raise DivergenceError(
+                f"the run diverged: {message}; the log up to t = "
+                f"{max(rows - 1, 0) * options.dt:.3f} s is kept",
+                when,
+                reason,
+                partial,
+            )
+        rows = min(self.k, self.n + 1)
+        if task is not None:
+            options = replace(options, duration=float((rows - 1) * options.dt))
+        return self._result(options, rows, phases, wall)
+
+    def _result(self, options, rows: int, phases, wall: float) -> Result:
+        """The Result of the log's first ``rows`` rows, with its summary."""
+        result = Result(
+            options=options,
+            params=self.robot.params,
+            plant_params=self.different_plant,
+            trajectory=self.trajectory,
+            phases=phases,
+            **{name: column[:rows] for name, column in self.log.items()},
+        )
+        result.summary = summarize(result, wall_time=wall)
+        return result
+
+
+@dataclass
+class CompiledLoop(SimulationLoop):
+    """:class:`SimulationLoop` with every step in the kernel (``flypar/cpp/loop.cpp``).
+
+    The references, the measurement noise (NumPy's seeded generators, as the
+    reference draws them) and the external forces are computed in Python before
+    the run; the kernel then measures, estimates, controls, logs and integrates
+    in place, :data:`KERNEL_CHUNK` ticks per call.
+    """
+
+    def __post_init__(self) -> None:
+        options, parts, n, dt = self.options, self.parts, self.n, self.options.dt
+        times = np.arange(n + 1) * dt
+        reference = np.hstack(self.trajectory.evaluate(times))
+        settings = parts.sensor.settings
+        noise = None
+        if settings.noise > 0.0:  # Sensors.measure's stream, drawn at once
+            noise = np.random.default_rng(settings.seed).uniform(
+                -settings.noise, settings.noise, (n + 1, 9)
+            )
+        step = 0.0 if settings.encoder_counts is None else 2.0 * np.pi / settings.encoder_counts
+        external = None
+        if parts.disturbances.external:  # external_forces, period by period
+            external = np.array(
+                [external_forces(parts.disturbances, k * dt, parts.wind) for k in range(n)]
+            ).reshape(n, 9)
+        force_noise = None
+        if parts.walls and settings.force_sensor and settings.force_noise > 0.0:
+            force_noise = np.random.default_rng([settings.seed, 0x464F5243]).uniform(
+                -settings.force_noise, settings.force_noise, (n + 1, 3)
+            )
+        self._kernel = kernel().Loop(
+            parts.cascade.kernel,
+            parts.observer.kernel,
+            self.plant.kernel,
+            self.log,
+            n,
+            reference,
+            noise,
+            step,
+            external,
+            force_noise,
+            settings.force_sensor,
+            parts.disturbances.measurement_delay,
+            dt,
+            options.divergence_bound,
+            SINGULARITY_THRESHOLD,
+        )
+
+    def step(self) -> tuple | None:
+        """Run tick :attr:`k` and the plant up to the next one in the kernel."""
+        return self._run(self.k + 1)
+
+    def _run(self, end: int) -> tuple | None:
+        self.k = self._kernel.run(self.k, end)
+        rows, reason, message, value = self._kernel.failure
+        if rows >= 0:
+            self.failure = _failure(rows, reason, message, value, self.options)
+        return self.failure
+
+    def run(self, progress: bool = False) -> Result:
+        """Run to the end in the kernel and return the :class:`Result`."""
+        bar = _progress(self.n, self.options, progress)
+        started = time.perf_counter()
+        try:
+            while not self.done:
+                self._run(min(self.k + KERNEL_CHUNK, self.n + 1))
+                if bar is not None:
+                    bar.update(self.k - bar.n)
+        finally:
+            if bar is not None:
+                bar.close()
+        return self.result(time.perf_counter() - started)
+
+
+def _failure(rows: int, reason: str, message: str, value: float, options) -> tuple:
+    """The failure tuple of a kernel's stop, its message as the reference writes it."""
+    if reason == "tracking_error":
+        message = f"effector error {value:.3f} m exceeds the bound {options.divergence_bound:g} m"
+    elif reason == "singularity":
+        message = _singular_message(value)
+    return (rows, message, reason)
+
+
+def _singular_message(q21: float) -> str:
+    margin = abs(np.sin(q21))
+    return (
+        f"q21 = {q21:.4f} rad entered the singular band "
+        f"(|sin q21| = {margin:.4f} < {SINGULARITY_THRESHOLD:g})"
+    )
 
 
 def _out_of_bounds(k, q9, desired, options):
     """A failure if the state at tick ``k`` is beyond the divergence bounds, else None."""
     error = _effector_error(q9, desired)
     if error > options.divergence_bound:
-        return (
-            k,
-            (f"effector error {error:.3f} m exceeds the bound {options.divergence_bound:g} m"),
-            "tracking_error",
-        )
-    margin = abs(np.sin(q9[6]))
-    if margin < SINGULARITY_THRESHOLD:
-        return (
-            k,
-            (
-                f"q21 = {q9[6]:.4f} rad entered the singular band "
-                f"(|sin q21| = {margin:.4f} < {SINGULARITY_THRESHOLD:g})"
-            ),
-            "singularity",
-        )
+        return _failure(k, "tracking_error", "", error, options)
+    if abs(np.sin(q9[6])) < SINGULARITY_THRESHOLD:
+        return _failure(k, "singularity", "", q9[6], options)
     return None
-
-
-def _contact_tick(k, t, q9, q_e, loop, plant, log):
-    """The contact part of tick ``k``: the plant's contact, the force sensor, the task.
-
-    Returns ``(ContactReference or None, failure or None)``; with a task, leaves
-    the tick's reference (q_p^d, q̇_p^d, q̈_p^d) in ``loop.reference``.
-    """
-    F_true = plant.contact_force()
-    log["contact_force"][k] = F_true
-    log["in_contact"][k] = any(wall.penetration(q9[:3]) > 0.0 for wall in loop.walls)
-    sensed = loop.sensor.settings.force_sensor
-    F_seen = loop.tool_force = loop.sensor.measure_force(F_true) if sensed else None
-    task = loop.task
-    if task is None:
-        return None, None
-    if task.contact_missed(t):
-        return None, (
-            k,
-            f"no contact found {task.plan.approach_limit:g} m beyond the wall's face",
-            "no_contact",
-        )
-    seen = loop.tool_force_estimate if F_seen is None else F_seen
-    normal_force = float(seen @ task.wall.n)
-    desired, rate, acceleration, force, touch, speed, steady = task.reference(t, q_e, normal_force)
-    loop.reference = (desired, rate, acceleration)
-    log["force_measured"][k] = normal_force
-    if force is None:
-        return None, None
-    log["force_desired"][k] = force
-    return ContactReference(task.n_in, force, touch, speed, steady), None
 
 
 def _progress(n: int, options: SimulationOptions, enabled: bool):

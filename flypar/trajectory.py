@@ -82,16 +82,28 @@ class Trajectory:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q_p^d, q̇_p^d, q̈_p^d at time ``t`` (s), each (4,)."""
-        if not self.moves or t <= self.start:
-            return self.waypoints[0].copy(), np.zeros(4), np.zeros(4)
-        if t >= self.end:
-            return self.waypoints[-1].copy(), np.zeros(4), np.zeros(4)
-        bounds = self._times
-        k = int(np.searchsorted(bounds, t, side="right") - 1)
-        T = self.durations[k]
-        s, ds, dds = smooth_step((t - bounds[k]) / T)
+        position, rate, acceleration = self.evaluate(t)
+        return position[0], rate[0], acceleration[0]
+
+    def evaluate(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4).
+
+        Before ``start`` and from the end on: the first/last waypoint at rest.
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        n = len(t)
+        if not self.moves:
+            return np.tile(self.waypoints[0], (n, 1)), np.zeros((n, 4)), np.zeros((n, 4))
+        k = np.clip(np.searchsorted(self._times, t, side="right") - 1, 0, len(self.durations) - 1)
+        T = self.durations[k][:, None]
+        s, ds, dds = smooth_step((t[:, None] - self._times[k][:, None]) / T)
         delta = self.waypoints[k + 1] - self.waypoints[k]
-        return self.waypoints[k] + s * delta, ds / T * delta, dds / T**2 * delta
+        position = self.waypoints[k] + s * delta
+        rate, acceleration = ds / T * delta, dds / T**2 * delta
+        before, after = t <= self.start, t >= self.end
+        position[before], position[after] = self.waypoints[0], self.waypoints[-1]
+        rate[before | after] = acceleration[before | after] = 0.0
+        return position, rate, acceleration
 
     def sample(self, t: ArrayLike) -> np.ndarray:
         """q_p^d at each time of ``t`` (N,): (N, 4)."""

@@ -19,15 +19,21 @@ import scenario  # noqa: E402
 
 def test_control_tick(tmp_path):
     figures = control_tick.run(ticks=20, out=tmp_path, quiet=True)
-    assert figures["ticks"] == 20 and set(figures["stages"]) >= {"chain loop", "filters"}
+    stages = figures["engines"]["python"]["stages"]
+    assert figures["ticks"] == 20 and set(stages) >= {"chain loop", "filters"}
     saved = json.loads((tmp_path / "control_tick.json").read_text())
-    assert saved["machine"]["pinocchio"] and saved["tick"]["median_us"] > 0
+    assert saved["machine"]["pinocchio"] and saved["floor_us"] > 0
+    for engine in ("compiled", "python"):
+        assert saved["engines"][engine]["median_us"] > 0
+    assert saved["engines"]["compiled"]["in_kernel"]["median_us"] > 0
 
 
 def test_plant_step(tmp_path):
     figures = plant_step.run(steps=5, accuracy_duration=0.005, out=tmp_path, quiet=True)
     assert len(figures["schemes"]) == 12
-    assert (tmp_path / "plant_step.json").is_file()
+    saved = json.loads((tmp_path / "plant_step.json").read_text())
+    for engine in ("compiled", "python"):
+        assert saved["engines"][engine]["median_us_per_ms"] > 0
 
 
 def test_plant_accuracy_prints_a_table(capsys):
@@ -41,6 +47,9 @@ def test_scenario(tmp_path, with_profile):
     figures = scenario.run(duration=0.02, out=tmp_path, quiet=True, with_profile=with_profile)
     assert figures["simulated_s"] == pytest.approx(0.02)
     assert ("profile" in figures) == with_profile
+    saved = json.loads((tmp_path / "scenario.json").read_text())
+    for engine in ("compiled", "python"):
+        assert saved["engines"][engine]["real_time_factor"] > 0
 
 
 def test_disturbance_designs_integral_cascade_flies(monkeypatch):
@@ -49,8 +58,9 @@ def test_disturbance_designs_integral_cascade_flies(monkeypatch):
     import flypar
     import flypar.sim
 
-    plain = flypar.simulate("square", duration=0.05, disturbance_observer=False)
+    options = {"duration": 0.05, "disturbance_observer": False, "engine": "python"}
+    plain = flypar.simulate("square", **options)
     monkeypatch.setattr(flypar.sim, "CascadeController", disturbance_designs.IntegralCascade)
-    result = flypar.simulate("square", duration=0.05, disturbance_observer=False)
+    result = flypar.simulate("square", **options)
     assert len(result.t) == 51 and result.summary["effector_error_mm"]["max"] < 5.0
     assert not np.array_equal(result.rotor_forces_commanded, plain.rotor_forces_commanded)

@@ -305,9 +305,9 @@ def test_a_nan_in_the_plant_stops_the_run_with_the_log_up_to_it(robot_r, monkeyp
             raise flypar.SimulationError("the plant's state became NaN or infinite", self.time)
         real_advance(self, h, wrenches, external)
 
-    monkeypatch.setattr(Plant, "_advance", advance_then_nan)
+    monkeypatch.setattr(Plant, "_advance", advance_then_nan)  # the reference's plant
     with pytest.raises(DivergenceError, match="NaN") as info:
-        flypar.simulate("stabilise", duration=1.0, robot=robot_r)
+        flypar.simulate("stabilise", duration=1.0, robot=robot_r, engine="python")
     partial = info.value.result
     assert info.value.reason == "nan" and info.value.time == pytest.approx(0.25)
     assert len(partial.t) == 250 and partial.t[-1] == pytest.approx(0.249)

@@ -31,16 +31,28 @@ REFERENCE = Path(__file__).resolve().parent / "data" / "reference_runs.npz"
 
 
 # -- the paper's runs are unchanged -------------------------------------------------
-def test_estimation_off_reproduces_the_runs_before_it_bit_for_bit():
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_estimation_off_reproduces_the_runs_before_it(engine):
     """Without plant parameters, disturbances or their estimation, the runs are those of
-    the code before them (recorded in tests/data/reference_runs.npz, every 25th tick)."""
+    the code before them (recorded in tests/data/reference_runs.npz, every 25th tick).
+
+    Recorded bit for bit by that code; both engines now compute the tick terms in another
+    order (last-bit differences), which the encoders' quantisation lets the unstable chain
+    grow until a count flips (docs/engine.md): the square is compared over its first second,
+    the noise-free stabilisation over all of it.
+    """
     reference = np.load(REFERENCE)
-    square = flypar.simulate("square", duration=4.0, disturbance_observer=False)
+    square = flypar.simulate("square", duration=4.0, disturbance_observer=False, engine=engine)
     for name in ("q", "v_estimated", "rotor_forces_commanded"):
-        assert np.array_equal(getattr(square, name)[::25], reference[f"square_{name}"]), name
-    hold = flypar.simulate("stabilise", duration=1.0, noise=0.0, disturbance_observer=False)
-    for name in ("q", "rotor_forces_commanded"):
-        assert np.array_equal(getattr(hold, name)[::25], reference[f"stabilise_{name}"]), name
+        recorded = reference[f"square_{name}"][:41]  # ticks 0, 25, ..., 1000
+        error = np.abs(getattr(square, name)[:1001:25] - recorded)
+        assert np.all(error <= 1e-9 * np.maximum(np.abs(recorded), 1.0)), name
+    hold = flypar.simulate(
+        "stabilise", duration=1.0, noise=0.0, disturbance_observer=False, engine=engine
+    )
+    assert np.abs(hold.q[::25] - reference["stabilise_q"]).max() < 1e-12
+    forces = reference["stabilise_rotor_forces_commanded"]
+    assert np.abs(hold.rotor_forces_commanded[::25] - forces).max() < 1e-8
     same = flypar.simulate(
         "stabilise",
         duration=1.0,
@@ -48,6 +60,7 @@ def test_estimation_off_reproduces_the_runs_before_it_bit_for_bit():
         disturbance_observer=False,
         plant_params=flypar.RobotParams(),
         disturbances=flypar.Disturbances(),
+        engine=engine,
     )
     assert np.array_equal(same.q, hold.q)
     assert same.plant_params is None and same.summary["plant_differs"] == {}

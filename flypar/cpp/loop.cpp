@@ -1,0 +1,143 @@
+// Mirrors flypar/sim.py: SimulationLoop.step (_run_tick, _advance, _last_row).
+#include "loop.hpp"
+
+#include <cmath>
+
+namespace flypar {
+
+namespace {
+template <int N>
+Eigen::Map<Eigen::Matrix<double, N, 1>> row(double* column, int k) {
+  return Eigen::Map<Eigen::Matrix<double, N, 1>>(column + static_cast<std::ptrdiff_t>(k) * N);
+}
+template <int N>
+Eigen::Map<const Eigen::Matrix<double, N, 1>> row(const double* column, int k) {
+  return Eigen::Map<const Eigen::Matrix<double, N, 1>>(column +
+                                                      static_cast<std::ptrdiff_t>(k) * N);
+}
+}  // namespace
+
+Loop::Loop(Cascade& cascade, Estimator& estimator, Plant& plant, const LoopInputs& inputs,
+           const LogColumns& log, int n)
+    : cascade_(cascade), estimator_(estimator), plant_(plant), in_(inputs), log_(log), n_(n) {}
+
+int Loop::run(int begin, int end) {
+  for (int k = begin; k < end && k <= n_; ++k) {
+    if (!tick(k)) return k + 1;
+    if (k < n_) {
+      if (!advance(k)) return k + 1;
+    } else {
+      last_row(k);
+    }
+  }
+  return end;
+}
+
+bool Loop::tick(int k) {
+  const double t = k * in_.dt;
+  Vec9 q9, v9;
+  plant_.paper_state(q9, v9);
+  const auto reference = row<12>(in_.reference, k);
+  const Vec4 desired = reference.head<4>();
+  // _out_of_bounds
+  const double error = std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
+                                 (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
+  if (error > in_.divergence_bound) {
+    failure_ = LoopFailure{k, "tracking_error", "", error};
+    return false;
+  }
+  if (std::abs(std::sin(q9[Q21])) < in_.singularity_threshold) {
+    failure_ = LoopFailure{k, "singularity", "", q9[Q21]};
+    return false;
+  }
+  // Sensors.measure: quantised joint angles, then uniform noise
+  Vec9 q_m = q9;
+  if (in_.encoder_step > 0.0) {
+    const double step = in_.encoder_step;
+    const double joint1 = std::nearbyint((q9[PHI1] - q9[PHI]) / step) * step;
+    const double joint3 = std::nearbyint(q9[Q21] / step) * step;
+    const double joint2 = std::nearbyint((q9[PHI2] - q9[PHI] - q9[Q21]) / step) * step;
+    q_m[Q21] = joint3;
+    q_m[PHI1] = q9[PHI] + joint1;
+    q_m[PHI2] = q9[PHI] + joint3 + joint2;
+  }
+  if (in_.noise != nullptr) q_m += row<9>(in_.noise, k);
+  row<9>(log_.q_measured, k) = q_m;
+  const Vec9 q_seen = row<9>(log_.q_measured, std::max(0, k - in_.delay));
+  estimator_.update(q_seen, has_predicted_ ? &predicted_ : nullptr);
+  const Vec9* b = estimator_.disturbance ? &estimator_.b : nullptr;
+  Vec3 F_seen;
+  const Vec3* tool_force = nullptr;
+  if (!plant_.walls().empty()) {  // _contact_tick without a task
+    const Vec3 F_true = plant_.contact_force();
+    row<3>(log_.contact_force, k) = F_true;
+    bool inside = false;
+    for (const Wall& wall : plant_.walls()) inside |= wall.penetration(q9.head<3>()) > 0.0;
+    log_.in_contact[k] = inside;
+    if (in_.force_sensor) {
+      F_seen = F_true;
+      if (in_.force_noise != nullptr) F_seen += row<3>(in_.force_noise, k);
+      tool_force = &F_seen;
+    }
+  }
+  const Vec4 rate = reference.segment<4>(4), acceleration = reference.tail<4>();
+  cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b, nullptr, tool_force,
+                out_);
+  predicted_ = out_.predicted_acceleration;
+  has_predicted_ = true;
+  log_.t[k] = t;
+  row<9>(log_.q, k) = q9;
+  row<9>(log_.v, k) = v9;
+  row<9>(log_.q_estimated, k) = estimator_.q;
+  row<9>(log_.v_estimated, k) = estimator_.v;
+  row<4>(log_.q_p_desired, k) = desired;
+  row<2>(log_.roll_desired, k) = out_.attitude_desired.tail<2>();
+  row<4>(log_.attitude_desired, k) = out_.attitude_desired;
+  row<2>(log_.thrusts, k) = out_.thrusts;
+  row<6>(log_.torques, k) = out_.torques;
+  row<8>(log_.rotor_forces_commanded, k) = out_.rotor_forces;
+  auto q_p_error = row<4>(log_.q_p_error, k);
+  for (int j = 0; j < 4; ++j) q_p_error[j] = q9[Q_P[j]] - desired[j];
+  row<2>(log_.drone_rates, k) = Vec2(v9[PHI1], v9[PHI2]);
+  log_.loop_residual[k] = plant_.residual;
+  if (b != nullptr) row<9>(log_.disturbance_estimated, k) = *b;
+  log_.effector_error[k] = error;
+  return true;
+}
+
+bool Loop::advance(int k) {
+  Eigen::Matrix3d external;
+  const Eigen::Matrix3d* forces = nullptr;
+  if (in_.external != nullptr) {
+    // rows: tool, drone 1's CoM, drone 2's CoM (C order, as the log's (3, 3))
+    external = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(
+        in_.external + static_cast<std::ptrdiff_t>(k) * 9);
+    forces = &external;
+  }
+  const auto failure = plant_.step(out_.rotor_forces, forces);
+  row<8>(log_.rotor_forces, k) = plant_.clipped;
+  row<8>(log_.rotor_forces_applied, k) = plant_.applied;
+  if (forces != nullptr)
+    Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(log_.external_forces +
+                                                            static_cast<std::ptrdiff_t>(k) * 9) =
+        external;
+  for (int j = 0; j < 8; ++j) log_.saturated[8 * k + j] = plant_.excess[j] != 0.0;
+  if (failure) {
+    failure_ = LoopFailure{k + 1, failure->reason, failure->message, 0.0};
+    return false;
+  }
+  return true;
+}
+
+void Loop::last_row(int k) {
+  const Vec8 clipped = plant_.mixer().clip(row<8>(log_.rotor_forces_commanded, k));
+  row<8>(log_.rotor_forces, k) = clipped;
+  row<8>(log_.rotor_forces_applied, k) =
+      plant_.lag.on && plant_.lag.started ? plant_.lag.forces : clipped;
+  if (k > 0)
+    row<9>(log_.external_forces, k) = row<9>(log_.external_forces, k - 1);
+  else
+    row<9>(log_.external_forces, k).setZero();
+}
+
+}  // namespace flypar

@@ -1,0 +1,72 @@
+// The closed loop of paper §5 at 1 kHz for the trajectory scenarios (stabilise, square,
+// and any Trajectory with disturbances and walls): sensors, estimator, cascade and plant,
+// filling the log's arrays in place. Mirrors flypar/sim.py (SimulationLoop.step:
+// _run_tick, then _advance or _last_row).
+#pragma once
+
+#include <string>
+
+#include "control.hpp"
+#include "estimator.hpp"
+#include "plant.hpp"
+
+namespace flypar {
+
+// The log's columns (flypar.sim.LOG_COLUMNS), each a C-contiguous array of rows.
+struct LogColumns {
+  double *t, *q, *v, *q_measured, *q_estimated, *v_estimated, *q_p_desired, *roll_desired;
+  double *attitude_desired, *thrusts, *torques, *rotor_forces_commanded, *rotor_forces;
+  double *rotor_forces_applied, *external_forces, *disturbance_estimated, *contact_force;
+  double *effector_error, *q_p_error, *drone_rates, *loop_residual;
+  bool *saturated, *in_contact;
+};
+
+// What the loop reads each tick, drawn or evaluated beforehand in Python.
+struct LoopInputs {
+  const double* reference = nullptr;    // (n+1, 12): q_p^d, q̇_p^d, q̈_p^d
+  const double* noise = nullptr;        // (n+1, 9) uniform measurement noise, or null
+  double encoder_step = 0.0;            // rad per count, 0: no quantisation
+  const double* external = nullptr;     // (n, 3, 3) world forces, or null
+  const double* force_noise = nullptr;  // (n+1, 3) force-sensor noise, or null
+  bool force_sensor = true;
+  int delay = 0;                        // ticks of measurement delay
+  double dt = 1e-3;
+  double divergence_bound = 0.5;        // m
+  double singularity_threshold = 0.05;  // |sin q21|
+};
+
+// Why a run stopped early (flypar.sim's failure tuple, its message formatted in Python).
+struct LoopFailure {
+  int rows = -1;       // log rows kept; -1: no failure
+  std::string reason;  // tracking_error, singularity, nan, loop_residual
+  std::string message;  // the plant's message (nan, loop_residual)
+  double value = 0.0;   // the effector error (m) or q21 (rad)
+};
+
+class Loop {
+ public:
+  Loop(Cascade& cascade, Estimator& estimator, Plant& plant, const LoopInputs& inputs,
+       const LogColumns& log, int n);
+  // Runs ticks [begin, end) (each: measure, estimate, control, log, advance the plant);
+  // returns the first tick not run (end, or the tick after a failure).
+  int run(int begin, int end);
+  const LoopFailure& failure() const { return failure_; }
+
+ private:
+  bool tick(int k);      // _run_tick; false on a failure
+  bool advance(int k);   // _advance; false on a failure
+  void last_row(int k);  // _last_row
+
+  Cascade& cascade_;
+  Estimator& estimator_;
+  Plant& plant_;
+  LoopInputs in_;
+  LogColumns log_;
+  int n_;
+  Vec9 predicted_ = Vec9::Zero();
+  bool has_predicted_ = false;
+  ControlOutput out_;
+  LoopFailure failure_;
+};
+
+}  // namespace flypar

@@ -1,0 +1,487 @@
+"""The compiled engine: the hot path in C++ on Pinocchio's C++ API, one step at a time.
+
+flypar has two engines that compute the same closed loop:
+
+``"python"``
+    The readable reference: :mod:`flypar.dynamics`, :mod:`flypar.control`,
+    :mod:`flypar.estimator`, :mod:`flypar.plant` and the loop of :mod:`flypar.sim`.
+``"compiled"`` (the default)
+    ``flypar._kernel``, built from ``flypar/cpp`` (one C++ file per Python module it
+    mirrors) against the Pinocchio of the installed ``pin`` wheel. The tests hold it
+    equal to the reference: one tick to 1e-10, one plant step to 1e-12, whole runs to
+    1e-6 m.
+
+This module is the boundary. Its classes have the methods of the reference classes
+(:class:`CompiledController` those of :class:`~flypar.control.CascadeController`,
+:class:`CompiledEstimator` those of :class:`~flypar.estimator.StateEstimator`,
+:class:`CompiledPlant` those of :class:`~flypar.plant.Plant`) and check every input
+in Python, once, with the named errors of :mod:`flypar.errors`, before the kernel
+sees it. The kernel's model is built from the same URDF text as the Python model
+(:func:`flypar.urdf.urdf_string` of the robot's parameters, or the robot's URDF file).
+
+Examples
+--------
+>>> import flypar
+>>> from flypar.engine import CompiledPlant
+>>> robot = flypar.load_robot()
+>>> plant = CompiledPlant(robot)
+>>> plant.reset(flypar.default_configuration())
+>>> hover = flypar.hover_equilibrium(robot, [0.0, 1.5, 1.047, 1.047])
+>>> plant.step(hover.rotor_forces)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .allocation import Mixer, Saturation
+from .contact import check_walls
+from .control import ContactReference, ControllerSettings, ControlOutput, pd_gains
+from .disturbances import RotorLag
+from .dynamics import total_mass
+from .errors import EngineError, InputError, SimulationError
+from .estimator import EstimatorSettings, StateEstimator
+from .filters import butterworth_sections
+from .model import Robot
+from .plant import DEFAULT_SUBSTEPS, PaperState, PlantSettings, _default_q9
+from .sensors import SensorSettings
+from .urdf import urdf_string
+from .validation import as_vector
+
+#: The engines of :func:`flypar.simulate`: the compiled one (the default) and the reference.
+ENGINES = ("compiled", "python")
+#: How to build the compiled engine, for the error when it is missing.
+BUILD_HINT = (
+    "build it with `make kernel` (a C++17 compiler and CMake >= 3.18 are needed; the "
+    "Makefile installs the rest), or `pip install --no-build-isolation -e .` after "
+    "installing the build requirements of pyproject.toml; or run the reference with "
+    'engine="python"'
+)
+
+
+def kernel():
+    """The compiled module ``flypar._kernel``; :class:`EngineError` if it cannot be used."""
+    try:
+        from . import _kernel
+    except ImportError as exc:
+        raise EngineError(f"flypar's compiled engine is not built ({exc}); {BUILD_HINT}") from exc
+    if _kernel.pinocchio_version != pin.__version__:
+        raise EngineError(
+            f"flypar's compiled engine was built against Pinocchio {_kernel.pinocchio_version} "
+            f"but Pinocchio {pin.__version__} is installed; rebuild it: {BUILD_HINT}"
+        )
+    return _kernel
+
+
+def available() -> bool:
+    """Whether the compiled engine is built and matches the installed Pinocchio."""
+    try:
+        kernel()
+    except EngineError:
+        return False
+    return True
+
+
+def check_engine(engine: object) -> str:
+    """``engine`` if it is one of :data:`ENGINES` (and, for "compiled", built)."""
+    if engine not in ENGINES:
+        raise InputError(f"unknown engine {engine!r}; choose one of {ENGINES}")
+    if engine == "compiled":
+        kernel()
+    return engine
+
+
+def compiled_robot(robot: Robot):
+    """The kernel's model of ``robot``, built once from its URDF text and kept on it."""
+    cached = robot.__dict__.get("_compiled_robot")
+    if cached is None:
+        text = urdf_string(robot.params) if robot.urdf_path is None else robot.urdf_path.read_text()
+        cached = kernel().Robot(text, robot.params.gravity, robot.params.drone_mass)
+        robot.__dict__["_compiled_robot"] = cached
+    return cached
+
+
+def _mixer(mixer: Mixer):
+    compiled = kernel().Mixer()
+    compiled.matrix, compiled.inverse = mixer.matrix, mixer.inverse
+    compiled.low, compiled.high = mixer.limits
+    return compiled
+
+
+def _walls(walls):
+    out = []
+    for wall in walls:
+        compiled = kernel().Wall()
+        compiled.point, compiled.n = wall._p0, wall._n
+        compiled.stiffness, compiled.damping, compiled.friction = (
+            wall.stiffness,
+            wall.damping,
+            wall.friction,
+        )
+        compiled.top = np.inf if wall.top is None else wall.top
+        out.append(compiled)
+    return out
+
+
+def controller_config(robot: Robot, settings: ControllerSettings):
+    """The kernel's view of ``settings`` for ``robot`` (gains, masses, filters, mixer)."""
+    s = settings
+    config = kernel().ControllerConfig()
+    config.kp_p, config.kd_p = pd_gains(s.gains.chain, s.gains.damping)
+    config.kp_x, config.kd_x = pd_gains(s.gains.lateral, s.gains.damping)
+    config.kp_a, config.kd_a = s.gains.attitude()
+    config.total_mass = total_mass(robot)
+    config.drone_mass = robot.params.drone_mass
+    config.offsets = np.array(robot.params.offsets)
+    config.perturbation_compensation = s.perturbation_compensation
+    config.keep_torques = s.keep_torques
+    config.dt = s.dt
+    config.sections = butterworth_sections(
+        s.derivative_filter_order, s.derivative_cutoff_hz, 1.0 / s.dt
+    )
+    config.mixer = _mixer(Mixer(robot.params))
+    i = s.interaction
+    config.impedance = i.mode == "impedance"
+    config.normal_damping, config.admittance = i.normal_damping, i.admittance
+    config.force_gain, config.force_integral = i.force_gain, i.force_integral
+    config.integral_limit = i.integral_limit
+    config.impedance_stiffness, config.impedance_damping = (
+        i.impedance_stiffness,
+        i.impedance_damping,
+    )
+    return config
+
+
+class CompiledController:
+    """:class:`~flypar.control.CascadeController` in the kernel: the same :meth:`step`.
+
+    Parameters
+    ----------
+    robot : Robot
+    settings : ControllerSettings, optional
+    """
+
+    def __init__(self, robot: Robot, settings: ControllerSettings | None = None) -> None:
+        self.robot = robot
+        self.settings = ControllerSettings() if settings is None else settings
+        self.mixer = Mixer(robot.params)
+        self.kernel = kernel().Cascade(
+            compiled_robot(robot), controller_config(robot, self.settings)
+        )
+
+    def reset(self) -> None:
+        """Forget the filters' history (the next tick starts them at rest)."""
+        self.kernel.reset()
+
+    def step(
+        self,
+        q9: ArrayLike,
+        v9: ArrayLike,
+        q_p_desired: ArrayLike,
+        qd_p_desired: ArrayLike,
+        qdd_p_desired: ArrayLike,
+        disturbance: ArrayLike | None = None,
+        contact: ContactReference | None = None,
+        tool_force: ArrayLike | None = None,
+    ) -> ControlOutput:
+        """One tick, as :meth:`CascadeController.step <flypar.control.CascadeController.step>`."""
+        reference = None if contact is None else _contact(contact)
+        try:  # the kernel takes float arrays of the right shapes, and refuses NaN
+            values = self.kernel.step(
+                q9, v9, q_p_desired, qd_p_desired, qdd_p_desired, disturbance, reference, tool_force
+            )
+        except (TypeError, ValueError):  # name what is wrong, or convert (lists, ints)
+            values = self.kernel.step(
+                _vector(q9, 9, "q9"),
+                _vector(v9, 9, "v9"),
+                _vector(q_p_desired, 4, "q_p_desired"),
+                _vector(qd_p_desired, 4, "qd_p_desired"),
+                _vector(qdd_p_desired, 4, "qdd_p_desired"),
+                None if disturbance is None else _vector(disturbance, 9, "disturbance"),
+                reference,
+                None if tool_force is None else _vector(tool_force, 3, "tool_force"),
+            )
+        return _control_output(values, reference is not None)
+
+    def predict(self, rotor_forces: ArrayLike) -> np.ndarray:
+        """The model's q̈9 (9,) at the last tick's state under ``rotor_forces`` (8,) (N)."""
+        return self.kernel.predict(as_vector(rotor_forces, 8, "rotor_forces"))
+
+    def unexplained_tool_force(self, b: ArrayLike) -> np.ndarray:
+        """Λ b_tool (3,) (N) at the last tick's state (see the reference)."""
+        return self.kernel.unexplained_tool_force(as_vector(b, 9, "b"))
+
+    @property
+    def terms(self):
+        """The last tick's model terms (a copy): M_t, c_t, c, J_f, J_tau, M_inv_a, A_tau, ..."""
+        return self.kernel.terms
+
+
+#: Where each field of ControlOutput sits in the kernel's output array.
+_OUTPUT_SLICES = {}
+for _name, _size in zip(
+    (f.name for f in dataclasses.fields(ControlOutput)),
+    (8, 2, 6, 4, 4, 4, 4, 4, 4, 2, 9, 3),
+    strict=True,
+):
+    _start = sum(s.stop - s.start for s in _OUTPUT_SLICES.values())
+    _OUTPUT_SLICES[_name] = slice(_start, _start + _size)
+
+
+def _control_output(values: np.ndarray, in_contact: bool) -> ControlOutput:
+    """A ControlOutput of the kernel's output array (views of it), without the frozen
+    dataclass's per-field __setattr__ (a third of a compiled tick otherwise)."""
+    out = object.__new__(ControlOutput)
+    fields = {name: values[where] for name, where in _OUTPUT_SLICES.items()}
+    if not in_contact:
+        fields["contact_force"] = None
+    out.__dict__.update(fields)
+    return out
+
+
+def _contact(contact: ContactReference):
+    """The kernel's ContactReference of ``contact`` (checked)."""
+    if not isinstance(contact, ContactReference):
+        raise InputError(f"contact must be a flypar.ContactReference, got {type(contact).__name__}")
+    reference = kernel().ContactReference()
+    reference.normal = as_vector(contact.normal, 3, "contact.normal")
+    reference.force_desired = float(contact.force_desired)
+    reference.touched = contact.touch is not None
+    if contact.touch is not None:
+        reference.touch = as_vector(contact.touch, 3, "contact.touch")
+    reference.approach_speed = float(contact.approach_speed)
+    reference.force_steady = bool(contact.force_steady)
+    return reference
+
+
+class CompiledEstimator:
+    """:class:`~flypar.estimator.StateEstimator` in the kernel: the same :meth:`update`.
+
+    The gains are the reference's (computed once in Python); the kernel fuses the
+    measurements.
+    """
+
+    def __init__(
+        self, sensor: SensorSettings, dt: float, settings: EstimatorSettings | None = None
+    ) -> None:
+        reference = StateEstimator(sensor, dt, settings)
+        self.settings, self.dt = reference.settings, dt
+        self.measurement_std = reference.measurement_std
+        self.position_gain, self.velocity_gain = reference.position_gain, reference.velocity_gain
+        self.disturbance_gain = reference.disturbance_gain
+        on = self.disturbance_gain is not None
+        self.kernel = kernel().Estimator(
+            self.position_gain,
+            self.velocity_gain,
+            self.disturbance_gain if on else np.zeros(9),
+            on,
+            float(dt),
+        )
+        self.predicted: np.ndarray | None = None
+        """The model's q̈9 for the command in force until the next measurement."""
+
+    @property
+    def q(self) -> np.ndarray:
+        """The estimated q9 (9,)."""
+        return self.kernel.q
+
+    @property
+    def v(self) -> np.ndarray:
+        """The estimated v9 (9,)."""
+        return self.kernel.v
+
+    @property
+    def b(self) -> np.ndarray:
+        """The estimated unexplained acceleration (9,) (m/s², rad/s²); zeros when off."""
+        return self.kernel.b
+
+    def reset(self, q9: ArrayLike, v9: ArrayLike | None = None) -> None:
+        """Start from ``q9`` (9,), at rest unless ``v9`` is given."""
+        v9 = np.zeros(9) if v9 is None else as_vector(v9, 9, "v9")
+        self.kernel.reset(as_vector(q9, 9, "q9"), v9)
+
+    def update(
+        self, measured_q9: ArrayLike, acceleration: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Fuse one measurement; ``acceleration`` (9,) is the model's q̈9 since the last one."""
+        try:  # the kernel takes float arrays of the right shapes, and refuses NaN
+            return self.kernel.update(measured_q9, acceleration)
+        except (TypeError, ValueError):  # name what is wrong, or convert (lists, ints)
+            a = None if acceleration is None else as_vector(acceleration, 9, "acceleration")
+            return self.kernel.update(as_vector(measured_q9, 9, "measured_q9"), a)
+
+
+class _LagState:
+    """The compiled plant's rotor lag, as :class:`~flypar.disturbances.RotorLag` shows it."""
+
+    def __init__(self, plant: CompiledPlant, time_constant: float) -> None:
+        self._plant, self.time_constant = plant, time_constant
+
+    @property
+    def forces(self) -> np.ndarray | None:
+        """(8,) the rotor forces now (N); ``None`` until the first command."""
+        return self._plant.kernel.lag_forces
+
+
+class CompiledPlant(PaperState):
+    """:class:`~flypar.plant.Plant` in the kernel: the same constructor and methods.
+
+    Parameters are those of :class:`~flypar.plant.Plant`.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float = 1e-3,
+        substeps: int = DEFAULT_SUBSTEPS,
+        scheme: str = "rk4",
+        rotor_time_constant: float = 0.0,
+        environment=None,
+    ) -> None:
+        self.settings = PlantSettings(dt, substeps, scheme)
+        self.environment = check_walls(environment)
+        self.robot = robot
+        self.model = robot.model
+        self._mixer = Mixer(robot.params)
+        self.kernel = kernel().Plant(
+            compiled_robot(robot),
+            float(self.settings.dt),
+            int(self.settings.substeps),
+            self.settings.scheme,
+            _mixer(self._mixer),
+            _walls(self.environment),
+        )
+        self.rotor_lag = None
+        if rotor_time_constant > 0:
+            lag = RotorLag(rotor_time_constant, dt)
+            self.kernel.set_rotor_lag(lag.decay, lag.mean_weight)
+            self.rotor_lag = _LagState(self, lag.time_constant)
+        self.saturations: list[Saturation] = []
+        self.reset(_default_q9())
+
+    # -- state ----------------------------------------------------------------
+    def reset(self, q9: ArrayLike, v9: ArrayLike | None = None, time: float = 0.0) -> None:
+        """Start from the paper's coordinates ``q9`` (9,) and ``v9`` (9,) (at rest by default)."""
+        v9 = np.zeros(9) if v9 is None else as_vector(v9, 9, "v9")
+        self.kernel.reset(as_vector(q9, 9, "q9"), v9, float(time))
+        self.saturations = []
+
+    def reset_pinocchio(self, q: ArrayLike, v: ArrayLike, time: float = 0.0) -> None:
+        """Start from Pinocchio's ``q`` (17,), ``v`` (15,); drone 2's free-flyer is re-closed."""
+        q = as_vector(q, self.model.nq, "q")
+        v = as_vector(v, self.model.nv, "v")
+        self.kernel.reset_pinocchio(q, v, float(time))
+        self.saturations = []
+
+    @property
+    def time(self) -> float:
+        """Simulated time (s)."""
+        return self.kernel.time
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio's (q (17,), v (15,)), copies."""
+        return self.kernel.q, self.kernel.v
+
+    def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q9, v9), each (9,): the paper's coordinates and their rates (copies)."""
+        return self.kernel.paper_state()
+
+    @property
+    def constraint_residual(self) -> float:
+        """Loop-closure error of the current state (m, rad)."""
+        return self.kernel.residual
+
+    @property
+    def clipped_rotor_forces(self) -> np.ndarray:
+        """(8,) the last step's command clipped to the rotor limits (N)."""
+        return self.kernel.clipped
+
+    @property
+    def applied_rotor_forces(self) -> np.ndarray:
+        """(8,) the rotor forces the last step applied (N): clipped, then lagged."""
+        return self.kernel.applied
+
+    def contact_force(self) -> np.ndarray:
+        """The force (3,) (N, world) the walls apply to the tool in the current state."""
+        return self.kernel.contact_force()
+
+    @property
+    def energy(self) -> float:
+        """Total mechanical energy, kinetic plus gravitational (J)."""
+        return self.kernel.energy()
+
+    def acceleration(
+        self, q: ArrayLike, v: ArrayLike, wrenches: ArrayLike, external: ArrayLike | None = None
+    ) -> np.ndarray:
+        """Pinocchio's constrained acceleration (15,) at (q, v): see the reference."""
+        return self.kernel.acceleration(
+            as_vector(q, self.model.nq, "q"),
+            as_vector(v, self.model.nv, "v"),
+            _wrenches(wrenches),
+            None if external is None else _external(external),
+        )
+
+    # -- stepping -------------------------------------------------------------
+    def step(
+        self,
+        rotor_forces: ArrayLike | None = None,
+        *,
+        wrenches: ArrayLike | None = None,
+        external_forces: ArrayLike | None = None,
+    ) -> Saturation | None:
+        """Advance one control period, as :meth:`Plant.step <flypar.plant.Plant.step>`."""
+        if (rotor_forces is None) == (wrenches is None):
+            raise InputError("give either rotor_forces (8,) or wrenches (2, 6), not both or none")
+        external = None if external_forces is None else _external(external_forces)
+        start = self.kernel.time
+        saturation = None
+        if rotor_forces is not None:
+            failure = self.kernel.step(as_vector(rotor_forces, 8, "rotor_forces"), external)
+            excess = self.kernel.excess
+            if excess.any():
+                rotors = tuple(int(k) for k in np.flatnonzero(excess))
+                saturation = Saturation(start, rotors, excess)
+                self.saturations.append(saturation)
+        else:
+            failure = self.kernel.step_wrenches(_wrenches(wrenches), external)
+        if failure is not None:
+            _, message, when = failure
+            raise SimulationError(message, when)
+        return saturation
+
+
+def _vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
+    """``value`` checked (:func:`~flypar.validation.as_vector`) and C-contiguous."""
+    return np.ascontiguousarray(as_vector(value, size, name))
+
+
+def _wrenches(wrenches: ArrayLike) -> np.ndarray:
+    w = np.asarray(wrenches, dtype=float)
+    if w.shape != (2, 6) or not np.all(np.isfinite(w)):
+        raise InputError(f"wrenches must be a finite (2, 6) array, got shape {w.shape}")
+    return w
+
+
+def _external(forces: ArrayLike) -> np.ndarray:
+    external = np.asarray(forces, dtype=float)
+    if external.shape != (3, 3) or not np.all(np.isfinite(external)):
+        raise InputError(f"external_forces must be a finite (3, 3) array (N), got {forces!r}")
+    return external
+
+
+__all__ = [
+    "ENGINES",
+    "CompiledController",
+    "CompiledEstimator",
+    "CompiledPlant",
+    "EngineError",
+    "available",
+    "check_engine",
+    "compiled_robot",
+    "kernel",
+]
