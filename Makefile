@@ -8,8 +8,9 @@ STAMP   = $(VENV)/.installed
 .PHONY: run test lint bench urdf notebook clean kernel
 
 # The compiled engine is built against the environment's own `pin` (no build isolation):
-# the build tools go in first, then the package and its compiled module (~2 min on 2 cores).
-BUILD_REQUIRES = scikit-build-core nanobind 'pin>=4.1,<4.2' cmeel-eigen cmeel-urdfdom-headers
+# the build tools go in first, then the package and its compiled module (~3 min on 2 cores).
+BUILD_REQUIRES = scikit-build-core nanobind 'pin>=4.1,<4.2' cmeel-eigen cmeel-urdfdom-headers \
+	'cmake>=3.18' ninja
 KERNEL_SOURCES = $(wildcard flypar/cpp/*.cpp flypar/cpp/*.hpp flypar/cpp/CMakeLists.txt)
 
 $(STAMP): pyproject.toml $(KERNEL_SOURCES)

@@ -56,10 +56,10 @@ from .validation import as_vector
 ENGINES = ("compiled", "python")
 #: How to build the compiled engine, for the error when it is missing.
 BUILD_HINT = (
-    "build it with `make kernel` (a C++17 compiler and CMake >= 3.18 are needed; the "
-    "Makefile installs the rest), or `pip install --no-build-isolation -e .` after "
-    "installing the build requirements of pyproject.toml; or run the reference with "
-    'engine="python"'
+    "build it with `make kernel` (a C++17 compiler is needed; the Makefile installs the "
+    "rest), or `pip install --no-build-isolation -e .` after installing the build "
+    'requirements of pyproject.toml; or run the Python reference: engine="python" '
+    "(`--engine python` on the command line)"
 )
 
 

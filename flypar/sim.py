@@ -1084,6 +1084,7 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
     summary = {
         "scenario": o.scenario,
         "plant": o.plant,
+        "engine": o.engine,
         "duration_s": float(result.t[-1]),
         "t_e_s": o.t_e if o.scenario == "square" else None,
         "noise": o.noise,
