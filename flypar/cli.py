@@ -66,6 +66,7 @@ def _cmd_gains(args: argparse.Namespace) -> int:
 
 
 def _cmd_model(args: argparse.Namespace) -> int:
+    from .engine import engine_status
     from .model import default_configuration, load_robot
     from .plots import pose_figure
 
@@ -73,6 +74,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
     print(robot.summary())
     q9 = default_configuration()
     print("  default pose     q9 = " + ", ".join(f"{x:.4g}" for x in q9))
+    print(f"  engine           {engine_status()}")
     out = Path(args.out)
     path = out / "default_pose.png"
     pose_figure(robot, q9, path, title="default pose: φ = q21 = 60°, drones level")

@@ -86,6 +86,14 @@ def available() -> bool:
     return True
 
 
+def engine_status() -> str:
+    """One line on the compiled engine: built (against which Pinocchio), or why not."""
+    try:
+        return f"compiled (flypar._kernel, built against Pinocchio {kernel().pinocchio_version})"
+    except EngineError as exc:
+        return f"python only: {exc}"
+
+
 def check_engine(engine: object) -> str:
     """``engine`` if it is one of :data:`ENGINES` (and, for "compiled", built)."""
     if engine not in ENGINES:
@@ -112,7 +120,8 @@ def _mixer(mixer: Mixer):
     return compiled
 
 
-def _walls(walls):
+def kernel_walls(walls):
+    """The kernel's walls of ``walls`` (flypar.Wall)."""
     out = []
     for wall in walls:
         compiled = kernel().Wall()
@@ -353,7 +362,7 @@ class CompiledPlant(PaperState):
             int(self.settings.substeps),
             self.settings.scheme,
             _mixer(self._mixer),
-            _walls(self.environment),
+            kernel_walls(self.environment),
         )
         self.rotor_lag = None
         if rotor_time_constant > 0:
@@ -483,5 +492,7 @@ __all__ = [
     "available",
     "check_engine",
     "compiled_robot",
+    "engine_status",
     "kernel",
+    "kernel_walls",
 ]

@@ -43,7 +43,14 @@ from .control import (
     Gains,
 )
 from .disturbances import Disturbances, Wind, external_forces
-from .engine import CompiledController, CompiledEstimator, CompiledPlant, check_engine, kernel
+from .engine import (
+    CompiledController,
+    CompiledEstimator,
+    CompiledPlant,
+    check_engine,
+    kernel,
+    kernel_walls,
+)
 from .errors import (
     DivergenceError,
     InputError,
@@ -533,7 +540,7 @@ def _prepare(
 
     ``stepwise``: a loop whose tick and advance can be called apart (flypar.envs), the
     Python loop around the engine's parts; otherwise the compiled engine runs the whole
-    loop in the kernel when it can (a scenario without a task, on flypar's plant).
+    loop in the kernel (on flypar's plant; MuJoCo's is stepped from Python).
     """
     scenario = _ALIASES.get(scenario, scenario)
     if plant not in PLANTS:
@@ -676,8 +683,8 @@ def _prepare(
     log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
     log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
     log["in_contact"] = np.zeros(n + 1, dtype=bool)
-    # the whole loop in the kernel when nothing in it needs Python (the push's task does)
-    in_kernel = compiled and not stepwise and task is None and options.plant == "pinocchio"
+    # the whole loop in the kernel, unless a policy acts inside it or MuJoCo is the plant
+    in_kernel = compiled and not stepwise and options.plant == "pinocchio"
     kind = CompiledLoop if in_kernel else None
     kind = kind or SimulationLoop
     return kind(options, robot, different_plant, plant, parts, trajectory, task, log, n)
@@ -958,16 +965,18 @@ class SimulationLoop:
 class CompiledLoop(SimulationLoop):
     """:class:`SimulationLoop` with every step in the kernel (``flypar/cpp/loop.cpp``).
 
-    The references, the measurement noise (NumPy's seeded generators, as the
-    reference draws them) and the external forces are computed in Python before
-    the run; the kernel then measures, estimates, controls, logs and integrates
-    in place, :data:`KERNEL_CHUNK` ticks per call.
+    The references (the push: its reconfiguration), the measurement noise (NumPy's
+    seeded generators, as the reference draws them) and the external forces are
+    computed in Python before the run; the kernel then measures, estimates, controls
+    (the push: with its task, ``flypar/cpp/interaction.cpp``), logs and integrates in
+    place, :data:`KERNEL_CHUNK` ticks per call.
     """
 
     def __post_init__(self) -> None:
         options, parts, n, dt = self.options, self.parts, self.n, self.options.dt
         times = np.arange(n + 1) * dt
         reference = np.hstack(self.trajectory.evaluate(times))
+        self._task = None if self.task is None else _kernel_task(self.task)
         settings = parts.sensor.settings
         noise = None
         if settings.noise > 0.0:  # Sensors.measure's stream, drawn at once
@@ -1001,6 +1010,7 @@ class CompiledLoop(SimulationLoop):
             dt,
             options.divergence_bound,
             SINGULARITY_THRESHOLD,
+            self._task,
         )
 
     def step(self) -> tuple | None:
@@ -1009,6 +1019,10 @@ class CompiledLoop(SimulationLoop):
 
     def _run(self, end: int) -> tuple | None:
         self.k = self._kernel.run(self.k, end)
+        self.n = self._kernel.last_tick
+        if self._task is not None:  # the phases reached, as the Python task keeps them
+            self.task.phases.update(self._task.phases)
+            self.task.touch = self._task.touch
         rows, reason, message, value = self._kernel.failure
         if rows >= 0:
             self.failure = _failure(rows, reason, message, value, self.options)
@@ -1029,9 +1043,33 @@ class CompiledLoop(SimulationLoop):
         return self.result(time.perf_counter() - started)
 
 
+def _kernel_task(task: PushTask):
+    """The kernel's push task of ``task`` (its plan, wall and fixed points)."""
+    k = kernel()
+    plan = k.PushPlan()
+    for name in (
+        "force", "phi", "q21", "standoff", "approach_speed", "approach_limit", "ramp_time",
+        "slide", "slide_time", "hold_time", "release_time", "back_off", "back_off_time", "tail",
+    ):  # fmt: skip
+        setattr(plan, name, float(getattr(task.plan, name)))
+    wall = kernel_walls([task.wall])[0]
+    return k.PushTask(
+        plan,
+        wall,
+        task.n_in,
+        task.tangent,
+        task.pre_contact,
+        float(task.approach_start),
+        bool(task.force_sensor),
+    )
+
+
 def _failure(rows: int, reason: str, message: str, value: float, options) -> tuple:
     """The failure tuple of a kernel's stop, its message as the reference writes it."""
-    if reason == "tracking_error":
+    if reason == "no_contact":
+        limit = options.push.approach_limit
+        message = f"no contact found {limit:g} m beyond the wall's face"
+    elif reason == "tracking_error":
         message = f"effector error {value:.3f} m exceeds the bound {options.divergence_bound:g} m"
     elif reason == "singularity":
         message = _singular_message(value)

@@ -257,17 +257,44 @@ def test_a_run_touching_a_wall_equals_the_reference():
     assert np.abs(compiled.contact_force - reference.contact_force).max() < 1e-6
 
 
-def test_the_push_equals_the_reference():
-    """The push keeps its task in Python around the compiled controller, estimator, plant."""
-    options = {"encoder_counts": None, "push": flypar.PushPlan(slide_time=2.0, hold_time=0.5)}
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"mode": "impedance"},
+        {"sensors": SensorSettings(encoder_counts=None, force_sensor=False)},
+    ],
+    ids=["force", "impedance", "no-force-sensor"],
+)
+def test_the_push_equals_the_reference(options):
+    """The push with its task (finding the wall, the phases) in the kernel, on a shorter plan."""
+    options = {"encoder_counts": None, "push": flypar.PushPlan(slide_time=2.0, hold_time=0.5)} | (
+        options
+    )
+    if "sensors" in options:  # without a sensor the slide works on a smooth wall
+        options["environment"] = [flypar.interaction.push_wall(friction=0.05)]
     compiled = flypar.simulate("push", engine="compiled", **options)
     reference = flypar.simulate("push", engine="python", **options)
     assert len(compiled.t) == len(reference.t)
+    assert compiled.phases == pytest.approx(reference.phases, abs=1e-12)
     assert np.abs(compiled.effector_error - reference.effector_error).max() < 1e-6
-    assert np.abs(compiled.contact_force - reference.contact_force).max() < 1e-6
+    for name in ("contact_force", "force_measured", "force_desired"):
+        assert np.abs(getattr(compiled, name) - getattr(reference, name)).max() < 1e-6, name
     assert compiled.summary["normal_force_error_N"]["rms"] == pytest.approx(
         reference.summary["normal_force_error_N"]["rms"], rel=1e-6
     )
+
+
+def test_a_push_that_finds_no_wall_stops_as_in_the_reference():
+    """A pad too soft to push back 0.1 N within the approach: "no contact", on both engines."""
+    wall = flypar.interaction.push_wall(stiffness=0.5)
+    errors = []
+    for name in ("compiled", "python"):
+        with pytest.raises(flypar.DivergenceError) as caught:
+            flypar.simulate("push", environment=[wall], encoder_counts=None, engine=name)
+        errors.append(caught.value)
+    assert errors[0].reason == errors[1].reason == "no_contact"
+    assert str(errors[0]) == str(errors[1])
 
 
 def test_a_divergence_is_reported_as_by_the_reference():

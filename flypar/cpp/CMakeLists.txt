@@ -47,6 +47,7 @@ nanobind_add_module(
   model.cpp
   dynamics.cpp
   control.cpp
+  interaction.cpp
   plant.cpp
   loop.cpp
   timing.cpp)

@@ -10,7 +10,9 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <cmath>
 #include <stdexcept>
+#include <utility>
 
 #include "loop.hpp"
 #include "timing.hpp"
@@ -46,7 +48,7 @@ const double* optional_rows(const std::optional<Array>& array, size_t rows, size
 
 // A Loop with the arrays it reads and writes kept alive.
 struct LoopHolder {
-  nb::object cascade, estimator, plant;
+  nb::object cascade, estimator, plant, task;
   nb::dict log;
   Array reference;
   std::optional<Array> noise, external, force_noise;
@@ -328,6 +330,46 @@ NB_MODULE(_kernel, m) {
       "robot"_a, "q9"_a, "v9"_a, "repeats"_a,
       "ns of the bare Pinocchio calls of one RK4 plant step, timed in C++");
 
+  nb::class_<PushPlan>(m, "PushPlan")
+      .def(nb::init<>())
+      .def_rw("force", &PushPlan::force)
+      .def_rw("phi", &PushPlan::phi)
+      .def_rw("q21", &PushPlan::q21)
+      .def_rw("standoff", &PushPlan::standoff)
+      .def_rw("approach_speed", &PushPlan::approach_speed)
+      .def_rw("approach_limit", &PushPlan::approach_limit)
+      .def_rw("ramp_time", &PushPlan::ramp_time)
+      .def_rw("slide", &PushPlan::slide)
+      .def_rw("slide_time", &PushPlan::slide_time)
+      .def_rw("hold_time", &PushPlan::hold_time)
+      .def_rw("release_time", &PushPlan::release_time)
+      .def_rw("back_off", &PushPlan::back_off)
+      .def_rw("back_off_time", &PushPlan::back_off_time)
+      .def_rw("tail", &PushPlan::tail);
+
+  nb::class_<PushTask>(m, "PushTask")
+      .def(nb::init<const PushPlan&, const Wall&, const Vec3&, const Vec3&, const Vec4&, double,
+                    bool>(),
+           "plan"_a, "wall"_a, "n_in"_a, "tangent"_a, "pre_contact"_a, "approach_start"_a,
+           "force_sensor"_a)
+      .def_prop_ro("phases",
+                   [](const PushTask& task) {
+                     const PushPhases& p = task.phases();
+                     nb::dict out;
+                     const std::pair<const char*, double> phases[] = {
+                         {"found", p.found},       {"press", p.press},
+                         {"slide", p.slide},       {"hold", p.hold},
+                         {"back_off", p.back_off}, {"withdraw", p.withdraw},
+                         {"end", p.end}};
+                     for (const auto& [name, when] : phases)
+                       if (!std::isnan(when)) out[name] = when;
+                     return out;
+                   })
+      .def_prop_ro("touch", [](const PushTask& task) -> std::optional<Vec3> {
+        if (!task.touched()) return std::nullopt;
+        return task.touch();
+      });
+
   nb::class_<LoopHolder>(m, "Loop")
       .def(
           "__init__",
@@ -335,10 +377,10 @@ NB_MODULE(_kernel, m) {
              nb::dict log, int n, Array reference, std::optional<Array> noise,
              double encoder_step, std::optional<Array> external,
              std::optional<Array> force_noise, bool force_sensor, int delay, double dt,
-             double divergence_bound, double singularity_threshold) {
+             double divergence_bound, double singularity_threshold, nb::object task) {
             if (n < 0 || delay < 0) throw std::invalid_argument("n and delay must be >= 0");
             const size_t rows = static_cast<size_t>(n) + 1;
-            new (self) LoopHolder{cascade, estimator, plant, log, reference,
+            new (self) LoopHolder{cascade, estimator, plant, task, log, reference,
                                   noise, external, force_noise, nullptr};
             LoopInputs in;
             in.reference = optional_rows(reference, rows, 12, "reference");
@@ -375,13 +417,19 @@ NB_MODULE(_kernel, m) {
             c.loop_residual = column<double>(log, "loop_residual", rows, 1);
             c.saturated = column<bool>(log, "saturated", rows, 8);
             c.in_contact = column<bool>(log, "in_contact", rows, 1);
+            c.force_desired = column<double>(log, "force_desired", rows, 1);
+            c.force_measured = column<double>(log, "force_measured", rows, 1);
+            PushTask* push = task.is_none() ? nullptr : &nb::cast<PushTask&>(task);
+            if (push != nullptr && nb::cast<Plant&>(plant).walls().empty())
+              throw std::invalid_argument("the push needs a wall in the plant");
             self->loop = std::make_unique<Loop>(
                 nb::cast<Cascade&>(cascade), nb::cast<Estimator&>(estimator),
-                nb::cast<Plant&>(plant), in, c, n);
+                nb::cast<Plant&>(plant), in, c, n, push);
           },
           "cascade"_a, "estimator"_a, "plant"_a, "log"_a, "n"_a, "reference"_a,
           "noise"_a.none(), "encoder_step"_a, "external"_a.none(), "force_noise"_a.none(),
-          "force_sensor"_a, "delay"_a, "dt"_a, "divergence_bound"_a, "singularity_threshold"_a)
+          "force_sensor"_a, "delay"_a, "dt"_a, "divergence_bound"_a, "singularity_threshold"_a,
+          "task"_a.none() = nb::none())
       .def(
           "run",
           [](LoopHolder& h, int begin, int end) {
@@ -389,6 +437,7 @@ NB_MODULE(_kernel, m) {
             return h.loop->run(begin, end);
           },
           "begin"_a, "end"_a)
+      .def_prop_ro("last_tick", [](const LoopHolder& h) { return h.loop->last_tick(); })
       .def_prop_ro("failure", [](const LoopHolder& h) {
         const LoopFailure& f = h.loop->failure();
         return std::make_tuple(f.rows, f.reason, f.message, f.value);

@@ -1,4 +1,4 @@
-// Mirrors flypar/sim.py: SimulationLoop.step (_run_tick, _advance, _last_row).
+// Mirrors flypar/sim.py: SimulationLoop.step (tick, then advance or last_row).
 #include "loop.hpp"
 
 #include <cmath>
@@ -18,12 +18,33 @@ Eigen::Map<const Eigen::Matrix<double, N, 1>> row(const double* column, int k) {
 }  // namespace
 
 Loop::Loop(Cascade& cascade, Estimator& estimator, Plant& plant, const LoopInputs& inputs,
-           const LogColumns& log, int n)
-    : cascade_(cascade), estimator_(estimator), plant_(plant), in_(inputs), log_(log), n_(n) {}
+           const LogColumns& log, int n, PushTask* task)
+    : cascade_(cascade),
+      estimator_(estimator),
+      plant_(plant),
+      in_(inputs),
+      log_(log),
+      n_(n),
+      task_(task) {}
+
+bool Loop::out_of_bounds(int k, const Vec9& q9, const Vec4& desired, double& error) {
+  error = std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
+                    (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
+  if (error > in_.divergence_bound) {
+    failure_ = LoopFailure{k, "tracking_error", "", error};
+    return true;
+  }
+  if (std::abs(std::sin(q9[Q21])) < in_.singularity_threshold) {
+    failure_ = LoopFailure{k, "singularity", "", q9[Q21]};
+    return true;
+  }
+  return false;
+}
 
 int Loop::run(int begin, int end) {
   for (int k = begin; k < end && k <= n_; ++k) {
     if (!tick(k)) return k + 1;
+    if (task_ != nullptr && task_->finished(k * in_.dt)) n_ = k;
     if (k < n_) {
       if (!advance(k)) return k + 1;
     } else {
@@ -38,18 +59,10 @@ bool Loop::tick(int k) {
   Vec9 q9, v9;
   plant_.paper_state(q9, v9);
   const auto reference = row<12>(in_.reference, k);
-  const Vec4 desired = reference.head<4>();
-  // _out_of_bounds
-  const double error = std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
-                                 (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
-  if (error > in_.divergence_bound) {
-    failure_ = LoopFailure{k, "tracking_error", "", error};
-    return false;
-  }
-  if (std::abs(std::sin(q9[Q21])) < in_.singularity_threshold) {
-    failure_ = LoopFailure{k, "singularity", "", q9[Q21]};
-    return false;
-  }
+  Vec4 desired = reference.head<4>(), rate = reference.segment<4>(4);
+  Vec4 acceleration = reference.tail<4>();
+  double error = 0.0;
+  if (task_ == nullptr && out_of_bounds(k, q9, desired, error)) return false;
   // Sensors.measure: quantised joint angles, then uniform noise
   Vec9 q_m = q9;
   if (in_.encoder_step > 0.0) {
@@ -68,7 +81,9 @@ bool Loop::tick(int k) {
   const Vec9* b = estimator_.disturbance ? &estimator_.b : nullptr;
   Vec3 F_seen;
   const Vec3* tool_force = nullptr;
-  if (!plant_.walls().empty()) {  // _contact_tick without a task
+  ContactReference contact;
+  bool in_force_control = false;
+  if (!plant_.walls().empty()) {  // SimulationLoop._contact_tick
     const Vec3 F_true = plant_.contact_force();
     row<3>(log_.contact_force, k) = F_true;
     bool inside = false;
@@ -79,12 +94,39 @@ bool Loop::tick(int k) {
       if (in_.force_noise != nullptr) F_seen += row<3>(in_.force_noise, k);
       tool_force = &F_seen;
     }
+    if (task_ != nullptr) {
+      if (task_->contact_missed(t)) {
+        failure_ = LoopFailure{k, "no_contact", "", 0.0};
+        return false;
+      }
+      const Vec3& seen = tool_force != nullptr ? F_seen : tool_force_estimate_;
+      const double normal_force = seen.dot(task_->wall().n);
+      const PushReference r = task_->reference(t, estimator_.q, normal_force, reference.data());
+      desired = r.q;
+      rate = r.qd;
+      acceleration = r.qdd;
+      log_.force_measured[k] = normal_force;
+      if (r.has_force) {
+        log_.force_desired[k] = r.force;
+        contact = ContactReference{task_->n_in(), r.force,          r.touched,
+                                   r.touch,       r.approach_speed, r.steady};
+        in_force_control = true;
+      }
+      if (out_of_bounds(k, q9, desired, error)) return false;
+    }
   }
-  const Vec4 rate = reference.segment<4>(4), acceleration = reference.tail<4>();
-  cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b, nullptr, tool_force,
-                out_);
+  cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b,
+                in_force_control ? &contact : nullptr, tool_force, out_);
   predicted_ = out_.predicted_acceleration;
   has_predicted_ = true;
+  if (task_ != nullptr) {
+    if (in_force_control) {
+      log_.force_measured[k] = out_.contact_force.dot(task_->wall().n);
+    } else if (!in_.force_sensor && b != nullptr) {
+      // the contact as the disturbance estimate sees it, for the next tick's search
+      tool_force_estimate_ = cascade_.unexplained_tool_force(*b);
+    }
+  }
   log_.t[k] = t;
   row<9>(log_.q, k) = q9;
   row<9>(log_.v, k) = v9;

@@ -1,13 +1,14 @@
-// The closed loop of paper §5 at 1 kHz for the trajectory scenarios (stabilise, square,
-// and any Trajectory with disturbances and walls): sensors, estimator, cascade and plant,
-// filling the log's arrays in place. Mirrors flypar/sim.py (SimulationLoop.step:
-// _run_tick, then _advance or _last_row).
+// The closed loop of paper §5 at 1 kHz for the built-in scenarios (stabilise, square, any
+// Trajectory, with disturbances and walls, and the push with its task): sensors,
+// estimator, cascade and plant, filling the log's arrays in place.
+// Mirrors flypar/sim.py (SimulationLoop.step: tick, then advance or last_row).
 #pragma once
 
 #include <string>
 
 #include "control.hpp"
 #include "estimator.hpp"
+#include "interaction.hpp"
 #include "plant.hpp"
 
 namespace flypar {
@@ -18,12 +19,14 @@ struct LogColumns {
   double *attitude_desired, *thrusts, *torques, *rotor_forces_commanded, *rotor_forces;
   double *rotor_forces_applied, *external_forces, *disturbance_estimated, *contact_force;
   double *effector_error, *q_p_error, *drone_rates, *loop_residual;
+  double *force_desired, *force_measured;
   bool *saturated, *in_contact;
 };
 
 // What the loop reads each tick, drawn or evaluated beforehand in Python.
 struct LoopInputs {
-  const double* reference = nullptr;    // (n+1, 12): q_p^d, q̇_p^d, q̈_p^d
+  const double* reference = nullptr;    // (n+1, 12): q_p^d, q̇_p^d, q̈_p^d (the push: until
+                                        // the approach, its reconfiguration)
   const double* noise = nullptr;        // (n+1, 9) uniform measurement noise, or null
   double encoder_step = 0.0;            // rad per count, 0: no quantisation
   const double* external = nullptr;     // (n, 3, 3) world forces, or null
@@ -38,24 +41,28 @@ struct LoopInputs {
 // Why a run stopped early (flypar.sim's failure tuple, its message formatted in Python).
 struct LoopFailure {
   int rows = -1;       // log rows kept; -1: no failure
-  std::string reason;  // tracking_error, singularity, nan, loop_residual
+  std::string reason;  // tracking_error, singularity, nan, loop_residual, no_contact
   std::string message;  // the plant's message (nan, loop_residual)
   double value = 0.0;   // the effector error (m) or q21 (rad)
 };
 
 class Loop {
  public:
+  // `task`: the push's (or null); it must outlive the loop.
   Loop(Cascade& cascade, Estimator& estimator, Plant& plant, const LoopInputs& inputs,
-       const LogColumns& log, int n);
+       const LogColumns& log, int n, PushTask* task);
   // Runs ticks [begin, end) (each: measure, estimate, control, log, advance the plant);
   // returns the first tick not run (end, or the tick after a failure).
   int run(int begin, int end);
   const LoopFailure& failure() const { return failure_; }
+  int last_tick() const { return n_; }  // the run's last tick (the push ends it early)
 
  private:
-  bool tick(int k);      // _run_tick; false on a failure
-  bool advance(int k);   // _advance; false on a failure
-  void last_row(int k);  // _last_row
+  bool tick(int k);      // SimulationLoop.tick; false on a failure
+  // _out_of_bounds: a failure (and true) past the divergence bounds; `error` the tool's (m)
+  bool out_of_bounds(int k, const Vec9& q9, const Vec4& desired, double& error);
+  bool advance(int k);   // SimulationLoop.advance; false on a failure
+  void last_row(int k);  // SimulationLoop.last_row
 
   Cascade& cascade_;
   Estimator& estimator_;
@@ -63,6 +70,8 @@ class Loop {
   LoopInputs in_;
   LogColumns log_;
   int n_;
+  PushTask* task_;
+  Vec3 tool_force_estimate_ = Vec3::Zero();  // Λ b_tool of the last tick (no force sensor)
   Vec9 predicted_ = Vec9::Zero();
   bool has_predicted_ = false;
   ControlOutput out_;
