@@ -226,6 +226,14 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
                 measurement_delay=2,
             ),
         },
+        {
+            "scenario": "stabilise",
+            "duration": 2.5,
+            "encoder_counts": None,
+            "disturbances": flypar.Disturbances(
+                tool_force=(0.0, 0.3, 0.3), tool_force_period=0.7, wind_std=0.1, wind_axes="xyz"
+            ),
+        },
         {"scenario": "stabilise", "duration": 2.0, "disturbance_observer": False},
         {
             "scenario": "square",
@@ -234,7 +242,7 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
             "plant_params": flypar.RobotParams(effector_mass=0.6),
         },
     ],
-    ids=["stabilise", "square-no-noise", "disturbed", "no-observer", "heavier-tool"],
+    ids=["stabilise", "square-no-noise", "disturbed", "sinusoid-wind-3d", "no-observer", "heavier"],
 )
 def test_runs_equal_the_reference(options):
     options = dict(options)
