@@ -20,9 +20,11 @@ from .control import (
     InteractionSettings,
 )
 from .disturbances import Disturbances
+from .engine import CompiledController, CompiledEstimator, CompiledPlant
 from .equilibrium import HoverEquilibrium, hover_equilibrium
 from .errors import (
     DivergenceError,
+    EngineError,
     FlyparError,
     InputError,
     ModelMismatchError,
@@ -48,10 +50,14 @@ __version__ = "0.3.0"
 __all__ = [
     "COORDINATES",
     "CascadeController",
+    "CompiledController",
+    "CompiledEstimator",
+    "CompiledPlant",
     "ContactReference",
     "ControllerSettings",
     "Disturbances",
     "DivergenceError",
+    "EngineError",
     "EstimatorSettings",
     "FlyparError",
     "Gains",
