@@ -21,6 +21,7 @@ from .disturbances import RotorLag
 from .errors import InputError, ResourceError, SimulationError
 from .mjcf import mjcf_string
 from .model import PHI, PHI1, PHI2, PSI, Q21, THETA, Robot
+from .plant import PaperState
 from .validation import as_vector
 
 #: MuJoCo steps per control period (its RK4 at 0.1 ms).
@@ -37,7 +38,7 @@ def _mujoco():
     return mujoco
 
 
-class MujocoPlant:
+class MujocoPlant(PaperState):
     """The robot simulated by MuJoCo, driven by the eight rotor forces (see :class:`Plant`)."""
 
     def __init__(
@@ -115,10 +116,6 @@ class MujocoPlant:
             ]
         )
         return q9, v9
-
-    @property
-    def q9(self) -> np.ndarray:
-        return self.paper_state()[0]
 
     def contact_force(self) -> np.ndarray:
         """The walls' force (3,) on the tool in the current state (N, world)."""
