@@ -76,11 +76,10 @@ def python_stages(robot, run: flypar.Result, ticks: int) -> dict:
         t2 = clock()
         u_theta = controller.lateral_loop(terms, q9, f)
         t3 = clock()
-        qd_a_d, qdd_a_d = controller.attitude_filters(np.array([0.0, u_theta, *u_phi]))
+        q_a_d = np.array([0.0, u_theta, *u_phi])
+        qd_a_d, qdd_a_d = controller.attitude_filters(q_a_d)
         t4 = clock()
-        u_a, f, tau = controller.attitude_loop(
-            terms, q9, v9, np.array([0.0, u_theta, *u_phi]), qd_a_d, qdd_a_d, f, b
-        )
+        u_a, f, tau = controller.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b)
         t5 = clock()
         controller.allocate(terms, f, tau)
         t6 = clock()

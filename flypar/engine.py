@@ -136,8 +136,9 @@ def kernel_walls(walls):
     return out
 
 
-def controller_config(robot: Robot, settings: ControllerSettings):
-    """The kernel's view of ``settings`` for ``robot`` (gains, masses, filters, mixer)."""
+def controller_config(robot: Robot, settings: ControllerSettings, mixer: Mixer | None = None):
+    """The kernel's view of ``settings`` for ``robot`` (gains, masses, filters, ``mixer``:
+    the robot's by default)."""
     s = settings
     config = kernel().ControllerConfig()
     config.kp_p, config.kd_p = pd_gains(s.gains.chain, s.gains.damping)
@@ -152,7 +153,7 @@ def controller_config(robot: Robot, settings: ControllerSettings):
     config.sections = butterworth_sections(
         s.derivative_filter_order, s.derivative_cutoff_hz, 1.0 / s.dt
     )
-    config.mixer = _mixer(Mixer(robot.params))
+    config.mixer = _mixer(Mixer(robot.params) if mixer is None else mixer)
     i = s.interaction
     config.impedance = i.mode == "impedance"
     config.normal_damping, config.admittance = i.normal_damping, i.admittance
@@ -178,8 +179,9 @@ class CompiledController:
         self.robot = robot
         self.settings = ControllerSettings() if settings is None else settings
         self.mixer = Mixer(robot.params)
-        self.kernel = kernel().Cascade(
-            compiled_robot(robot), controller_config(robot, self.settings)
+        self._module = kernel()
+        self.kernel = self._module.Cascade(
+            compiled_robot(robot), controller_config(robot, self.settings, self.mixer)
         )
 
     def reset(self) -> None:
@@ -198,7 +200,7 @@ class CompiledController:
         tool_force: ArrayLike | None = None,
     ) -> ControlOutput:
         """One tick, as :meth:`CascadeController.step <flypar.control.CascadeController.step>`."""
-        reference = None if contact is None else _contact(contact)
+        reference = None if contact is None else _contact(contact, self._module)
         try:  # the kernel takes float arrays of the right shapes, and refuses NaN
             values = self.kernel.step(
                 q9, v9, q_p_desired, qd_p_desired, qdd_p_desired, disturbance, reference, tool_force
@@ -252,11 +254,11 @@ def _control_output(values: np.ndarray, in_contact: bool) -> ControlOutput:
     return out
 
 
-def _contact(contact: ContactReference):
-    """The kernel's ContactReference of ``contact`` (checked)."""
+def _contact(contact: ContactReference, module):
+    """The kernel's (``module``'s) ContactReference of ``contact`` (checked)."""
     if not isinstance(contact, ContactReference):
         raise InputError(f"contact must be a flypar.ContactReference, got {type(contact).__name__}")
-    reference = kernel().ContactReference()
+    reference = module.ContactReference()
     reference.normal = as_vector(contact.normal, 3, "contact.normal")
     reference.force_desired = float(contact.force_desired)
     reference.touched = contact.touch is not None

@@ -126,7 +126,7 @@ class FlyparEnv(gymnasium.Env):
             forces = command + u if self.action_kind == "residual" else u
             if not np.array_equal(forces, command):  # the policy's, not the cascade's
                 run.log["rotor_forces_commanded"][k] = forces
-                run.loop.observer.predicted = run.loop.cascade.predict(forces)
+                run.parts.observer.predicted = run.parts.cascade.predict(forces)
             run.k = k
             failure = run.advance(forces)
             reward += self._reward(k)
@@ -153,7 +153,7 @@ class FlyparEnv(gymnasium.Env):
 
     def _observation(self, k: int) -> np.ndarray:
         log = self._run.log
-        _, rate, acceleration = self._run.loop.reference
+        _, rate, acceleration = self._run.parts.reference
         parts = [
             log["q_estimated"][k],
             log["v_estimated"][k],

@@ -685,8 +685,7 @@ def _prepare(
     log["in_contact"] = np.zeros(n + 1, dtype=bool)
     # the whole loop in the kernel, unless a policy acts inside it or MuJoCo is the plant
     in_kernel = compiled and not stepwise and options.plant == "pinocchio"
-    kind = CompiledLoop if in_kernel else None
-    kind = kind or SimulationLoop
+    kind = CompiledLoop if in_kernel else SimulationLoop
     return kind(options, robot, different_plant, plant, parts, trajectory, task, log, n)
 
 
@@ -757,11 +756,6 @@ class SimulationLoop:
     """The next tick."""
     failure: tuple | None = None
     """``(rows kept, message, reason)`` once the run has failed."""
-
-    @property
-    def loop(self) -> _Loop:
-        """The robot's computer (sensors, estimator, cascade) and the wind."""
-        return self.parts
 
     @property
     def done(self) -> bool:
@@ -1071,17 +1065,12 @@ def _failure(rows: int, reason: str, message: str, value: float, options) -> tup
         message = f"no contact found {limit:g} m beyond the wall's face"
     elif reason == "tracking_error":
         message = f"effector error {value:.3f} m exceeds the bound {options.divergence_bound:g} m"
-    elif reason == "singularity":
-        message = _singular_message(value)
+    elif reason == "singularity":  # value: q21
+        message = (
+            f"q21 = {value:.4f} rad entered the singular band "
+            f"(|sin q21| = {abs(np.sin(value)):.4f} < {SINGULARITY_THRESHOLD:g})"
+        )
     return (rows, message, reason)
-
-
-def _singular_message(q21: float) -> str:
-    margin = abs(np.sin(q21))
-    return (
-        f"q21 = {q21:.4f} rad entered the singular band "
-        f"(|sin q21| = {margin:.4f} < {SINGULARITY_THRESHOLD:g})"
-    )
 
 
 def _out_of_bounds(k, q9, desired, options):

@@ -204,9 +204,7 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
     the same count for the first second."""
     runs = [flypar.simulate("square", duration=1.0, engine=e) for e in ("compiled", "python")]
     assert np.abs(runs[0].effector_error - runs[1].effector_error).max() < 1e-9
-    assert np.array_equal(runs[0].q_measured[:, 6], runs[1].q_measured[:, 6]) or (
-        np.abs(runs[0].q_measured[:, 6] - runs[1].q_measured[:, 6]).max() < 1e-9
-    )
+    assert np.abs(runs[0].q_measured[:, 6] - runs[1].q_measured[:, 6]).max() < 1e-9
 
 
 @pytest.mark.parametrize(
