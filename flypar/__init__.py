@@ -42,7 +42,7 @@ from .model import COORDINATES, Q_P, Robot, default_configuration, load_robot
 from .params import RobotParams
 from .plant import Plant
 from .sensors import SensorSettings
-from .sim import Result, SimulationOptions, simulate
+from .sim import Result, SimulationLoop, SimulationOptions, build_loop, simulate
 from .trajectory import Trajectory, hold, square
 
 __version__ = "0.3.0"
@@ -77,11 +77,13 @@ __all__ = [
     "SchedulerError",
     "SensorSettings",
     "SimulationError",
+    "SimulationLoop",
     "SimulationOptions",
     "SingularityError",
     "Trajectory",
     "TrajectoryError",
     "Wall",
+    "build_loop",
     "default_configuration",
     "force_capability",
     "hold",

@@ -257,7 +257,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if scenario == "push":
         extra.update(_push_options(args))
     out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
-    save = {"formats": args.format, "dpi": args.dpi, "replay": not args.no_replay}
+    save = {
+        "formats": args.format,
+        "dpi": args.dpi,
+        "replay": not args.no_replay,
+        "overwrite": args.overwrite,
+    }
     try:
         result = simulate(
             scenario,

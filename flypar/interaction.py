@@ -165,6 +165,7 @@ class PushTask:
         self.n_in = -n_out  # the direction the tool pushes along (3,)
         self.tangent = np.array([0.0, -self.n_in[2], self.n_in[1]])  # along the face, in the plane
         start_tool = np.array([0.0, self.start_q_p[0], self.start_q_p[1]])
+        self._check_face(start_tool)
         gap = -self.wall.penetration(start_tool)  # from the start along the normal to the face
         self.contact_point = start_tool + gap * self.n_in
         pre = self.contact_point - p.standoff * self.n_in
@@ -181,6 +182,34 @@ class PushTask:
         self.t_contact: float | None = None
         """When the tool touched (s): the press starts."""
         self._back_off_from: np.ndarray | None = None
+
+    def _check_face(self, start_tool: np.ndarray) -> None:
+        """Refuse a block with no face at the tool's height, or one the slide would leave.
+
+        The tool approaches the face at its start height and slides ``plan.slide``
+        along it; the whole slide must stay :data:`CONTACT_TOLERANCE` below the top.
+        """
+        top = self.wall.top
+        if top is None:
+            return
+        z = float(start_tool[2])
+        if z >= top - CONTACT_TOLERANCE:
+            raise ParameterError(
+                "top",
+                top,
+                f"no face to push at the tool's height z = {z:g} m (the block's top is "
+                f"{top:g} m)",
+            )
+        highest = z + max(0.0, self.plan.slide * self.tangent[2])
+        if highest > top - CONTACT_TOLERANCE:
+            raise ParameterError(
+                "top",
+                top,
+                f"the slide leaves the face: it takes the tool from z = {z:g} m to "
+                f"{highest:g} m, and the block's top is {top:g} m (the slide must end "
+                f"{CONTACT_TOLERANCE * 1e3:g} mm below it); shorten PushPlan.slide to at most "
+                f"{max(0.0, top - CONTACT_TOLERANCE - z):.3g} m, or give a taller block",
+            )
 
     # -- planned poses (for the checks before the run) ----------------------
     def planned_poses(self, step: float = 0.01) -> list[tuple[float, np.ndarray, float]]:

@@ -61,7 +61,7 @@ from .estimator import EstimatorSettings, StateEstimator
 from .interaction import CONTACT_FORCE_THRESHOLD, PushPlan, PushTask, push_wall
 from .kinematics import SINGULARITY_THRESHOLD
 from .model import PHI1, PHI2, Q_P, Robot, default_configuration, load_robot
-from .output import FIGURE_FORMATS
+from .output import FIGURE_FORMATS, prepare_folder
 from .params import RobotParams
 from .plant import Plant
 from .sensors import ENCODER_COUNTS, Sensors, SensorSettings
@@ -224,22 +224,20 @@ class Result:
         if self.options.requested_window is None and self.phases is not None:
             if "hold" not in self.phases:
                 return (0.0, stopped), "the whole run: it stopped before the contact"
-            start, end = self.phases["slide"], self.phases["hold"]
-            if stopped < end - 1e-9:
-                return (start, max(stopped, start)), (
-                    f"the slide; the run stopped at {stopped:g} s"
-                )
-            return (start, end), "the slide along the wall"
-        if self.trajectory is None:
+            (start, end), reason = (self.phases["slide"], self.phases["hold"]), "the slide"
+            reason += " along the wall"
+        elif self.trajectory is None:
             return (0.0, stopped), "the whole run"
-        planned = self.options.duration if self.options.duration is not None else stopped
-        (start, end), reason = summary_window(
-            self.trajectory, planned, self.options.requested_window
-        )
+        else:
+            planned = self.options.duration if self.options.duration is not None else stopped
+            (start, end), reason = summary_window(
+                self.trajectory, planned, self.options.requested_window
+            )
         inside = np.count_nonzero((self.t >= start - 1e-9) & (self.t <= end + 1e-9))
         if inside < 2:
             reason = (
                 f"the whole run: it stopped at {stopped:g} s, before the window {start:g}–{end:g} s"
+                f" ({reason})"
             )
             return (0.0, stopped), reason
         if stopped < end - 1e-9:
@@ -257,16 +255,23 @@ class Result:
         formats: tuple[str, ...] = ("png",),
         dpi: int = 120,
         replay: bool = True,
+        overwrite: bool = False,
     ) -> dict[str, Path]:
         """Write ``summary.json``, ``log.npz``, the figures and ``replay.html`` to ``out``.
 
         ``formats`` are the figures' file types (``"png"``, ``"pdf"``, ``"svg"``) and
         ``dpi`` their resolution; ``replay`` writes the self-contained Meshcat page
-        that plays the run (:mod:`flypar.replay`). Figures of an earlier run in ``out`` are removed
-        first, so the folder holds one run. (The CLI refuses a folder that holds
-        another run unless ``--overwrite``; see :mod:`flypar.output`.)
+        that plays the run (:mod:`flypar.replay`). A folder that already holds
+        another run is refused, as the CLI refuses it, unless ``overwrite``: then
+        that run's figures are removed first, so the folder holds one run.
+
+        Raises
+        ------
+        OutputError
+            ``out`` is a file, cannot be written, or holds another run and not ``overwrite``
+            (:func:`flypar.output.prepare_folder`).
         """
-        out = Path(out)
+        out = prepare_folder(out, overwrite=overwrite)
         out.mkdir(parents=True, exist_ok=True)
         for pattern in ("fig[0-9]_*.*", "push[0-9]_*.*"):
             for old in out.glob(pattern):
@@ -477,7 +482,7 @@ def simulate(
         If the run diverges (NaN, loop opened, tracking error above ``divergence_bound``,
         chain in the singular band); its ``result`` holds the log up to then.
     """
-    loop = _prepare(
+    loop = build_loop(
         scenario,
         params=params,
         t_e=t_e,
@@ -507,7 +512,7 @@ def simulate(
     return loop.run(progress)
 
 
-def _prepare(
+def build_loop(
     scenario: str = "square",
     *,
     params: RobotParams | str | Path | None = None,
@@ -536,11 +541,34 @@ def _prepare(
     engine: str = "compiled",
     stepwise: bool = False,
 ) -> SimulationLoop:
-    """Check the options and build the plant, the loop and the log of a run (see simulate).
+    """Check the options and build the loop of a run, ready to step: :func:`simulate`'s first half.
 
-    ``stepwise``: a loop whose tick and advance can be called apart (flypar.envs), the
-    Python loop around the engine's parts; otherwise the compiled engine runs the whole
-    loop in the kernel (on flypar's plant; MuJoCo's is stepped from Python).
+    Takes every keyword of :func:`simulate` (but ``progress``, an option of
+    :meth:`SimulationLoop.run`) and refuses the same bad options before any time
+    is spent. ``loop.step()`` runs one control period (1 ms), ``loop.run()`` runs
+    to the end and returns the :class:`Result` (or raises the
+    :class:`~flypar.errors.DivergenceError` that :func:`simulate` raises);
+    ``loop.k`` is the next tick, ``loop.log`` the log filled so far, ``loop.done``
+    whether the run has ended. ``simulate(...)`` is ``build_loop(...).run()``.
+
+    Parameters
+    ----------
+    stepwise : bool
+        ``False`` (default): with the compiled engine on flypar's plant, every
+        step runs inside the kernel (:class:`CompiledLoop`). ``True``: the Python
+        loop around the engine's parts (:class:`SimulationLoop`), whose
+        :meth:`~SimulationLoop.tick` and :meth:`~SimulationLoop.advance` can be
+        called apart, so that the rotor forces can be changed between them (as
+        :mod:`flypar.envs` does). Both give the same log.
+
+    Examples
+    --------
+    >>> import flypar
+    >>> loop = flypar.build_loop("stabilise", duration=0.01)
+    >>> while not loop.done:
+    ...     failure = loop.step()
+    >>> loop.k, loop.result().summary["duration_s"]
+    (11, 0.01)
     """
     scenario = _ALIASES.get(scenario, scenario)
     if plant not in PLANTS:
@@ -689,6 +717,9 @@ def _prepare(
     return kind(options, robot, different_plant, plant, parts, trajectory, task, log, n)
 
 
+_prepare = build_loop
+
+
 def _effector_error(q9: np.ndarray, q_p_desired: np.ndarray) -> float:
     """Distance (m) of the tool p3 = (x, y, z) from its desired (0, y^d, z^d)."""
     dy, dz = q9[1] - q_p_desired[0], q9[2] - q_p_desired[1]
@@ -738,8 +769,8 @@ class SimulationLoop:
     estimator fuses the measurement, the cascade computes the rotor forces, the
     log gets its row, and the plant advances ``dt`` with those forces held. This
     is the Python reference of the loop; :class:`CompiledLoop` runs the same
-    steps in the kernel (``flypar/cpp/loop.cpp``). Build one with the options of
-    :func:`simulate` through ``flypar.sim._prepare``.
+    steps in the kernel (``flypar/cpp/loop.cpp``). Build one with :func:`build_loop`,
+    which takes the options of :func:`simulate`.
     """
 
     options: SimulationOptions
@@ -763,7 +794,14 @@ class SimulationLoop:
         return self.failure is not None or self.k > self.n
 
     def step(self) -> tuple | None:
-        """Run tick :attr:`k` and the plant up to the next one; return a failure or None."""
+        """Run tick :attr:`k` and the plant up to the next one; return a failure or None.
+
+        Raises
+        ------
+        SimulationError
+            When the run has ended (:attr:`done`): its last tick is logged, or it failed.
+        """
+        self._check_not_done()
         k = self.k
         failure = self.tick()
         if failure is None and self.task is not None and self.task.finished(k * self.options.dt):
@@ -776,6 +814,15 @@ class SimulationLoop:
         self.k = k + 1
         self.failure = failure
         return failure
+
+    def _check_not_done(self) -> None:
+        if self.done:
+            how = "failed" if self.failure is not None else "ended"
+            raise SimulationError(
+                f"the run has {how} (its last tick was {min(self.k, self.n + 1) - 1}): "
+                "there is no step after it; read loop.result(), or build a new loop",
+                self.k * self.options.dt,
+            )
 
     def run(self, progress: bool = False) -> Result:
         """Step to the end and return the :class:`Result` (a DivergenceError on a failure)."""
@@ -918,19 +965,29 @@ class SimulationLoop:
         log["rotor_forces_applied"][k] = clipped if lag is None else lag.forces
         log["external_forces"][k] = log["external_forces"][k - 1] if k else 0.0
 
-    def result(self, wall: float) -> Result:
-        """The run's Result so far; a DivergenceError (carrying it) after a failure."""
+    def result(self, wall: float | None = None) -> Result:
+        """The run's Result so far; a DivergenceError (carrying it) after a failure.
+
+        ``wall`` is the wall time (s) the run took, for the summary's real-time factor.
+        """
         options, task = self.options, self.task
         phases = None if task is None else dict(task.phases)
         if self.failure is not None:
             rows, message, reason = self.failure
             when = rows * options.dt
-            partial = None
+            partial, cause = None, ""
             if rows > 0:
                 partial = self._result(options, rows, phases, wall)
-                partial.summary["diverged"] = {"time_s": when, "reason": reason, "message": message}
+                what = failure_cause(partial, reason)
+                cause = f"; {what['message']}"
+                partial.summary["diverged"] = {
+                    "time_s": when,
+                    "reason": reason,
+                    "message": message,
+                    "cause": what,
+                }
             raise DivergenceError(
-                f"the run diverged: {message}; the log up to t = "
+                f"the run diverged: {message}{cause}; the log up to t = "
                 f"{max(rows - 1, 0) * options.dt:.3f} s is kept",
                 when,
                 reason,
@@ -1009,6 +1066,7 @@ class CompiledLoop(SimulationLoop):
 
     def step(self) -> tuple | None:
         """Run tick :attr:`k` and the plant up to the next one in the kernel."""
+        self._check_not_done()
         return self._run(self.k + 1)
 
     def _run(self, end: int) -> tuple | None:
@@ -1091,12 +1149,95 @@ def _progress(n: int, options: SimulationOptions, enabled: bool):
     return tqdm(total=n + 1, desc=f"{options.scenario}", unit="tick", unit_scale=True, leave=False)
 
 
-def _stats(values: np.ndarray, scale: float) -> dict[str, float]:
+def _stats(values: np.ndarray, scale: float) -> dict[str, float | None]:
+    """Final, RMS and max of ``|values| · scale``; ``None`` each for no values at all."""
+    if values.size == 0:
+        return {"final": None, "rms": None, "max": None}
     values = np.abs(values) * scale
     return {
         "final": float(values[-1]),
         "rms": float(np.sqrt(np.mean(values**2))),
         "max": float(values.max()),
+    }
+
+
+def rotor_name(index: int) -> str:
+    """``"drone i rotor k"`` of the rotor ``index`` (0–7) of the eight rotor forces."""
+    return f"drone {index // 4 + 1} rotor {index % 4 + 1}"
+
+
+def _worst_clipping(result: Result, rows: np.ndarray | None = None) -> dict | None:
+    """The command furthest beyond the rotor limits (over ``rows``, default all), or None.
+
+    Which rotor (:func:`rotor_name` and its index 0–7), when (s), what the cascade
+    commanded and the limit it was clipped to (N).
+    """
+    commanded, clipped = result.rotor_forces_commanded, result.rotor_forces
+    if rows is not None:
+        commanded, clipped = commanded[rows], clipped[rows]
+    excess = np.abs(commanded - clipped)
+    if excess.size == 0 or not excess.max() > 0.0:
+        return None
+    k, j = np.unravel_index(int(excess.argmax()), excess.shape)
+    time_s = result.t[k] if rows is None else result.t[rows][k]
+    return {
+        "rotor": rotor_name(int(j)),
+        "index": int(j),
+        "time_s": float(time_s),
+        "commanded_N": float(commanded[k, j]),
+        "limit_N": float(clipped[k, j]),
+    }
+
+
+#: Time (s) without a clipped rotor that separates two episodes of clipping.
+CLIPPING_GAP = 0.5
+
+
+def failure_cause(result: Result, reason: str) -> dict:
+    """What gave out in a run that failed with ``reason``, from its log up to the failure.
+
+    ``"rotor_limits"`` when the rotors were clipped in the last :data:`CLIPPING_GAP`
+    seconds before the failure (with that episode's start, its clipped ticks and its
+    worst command, :func:`_worst_clipping`); else ``"singular_band"`` when the chain
+    entered it, or ``"tracking"``. Each has the smallest singularity margin
+    |sin q21| of the run (``margin``, at ``margin_time_s``) and a ``message`` that
+    says it in a sentence.
+    """
+    t, stopped = result.t, float(result.t[-1])
+    clipped = np.flatnonzero(result.saturated.any(axis=1))
+    margin = np.abs(np.sin(result.q[:, 6]))
+    k = int(margin.argmin())
+    smallest = {"margin": float(margin[k]), "margin_time_s": float(t[k])}
+    if clipped.size and t[clipped[-1]] >= stopped - CLIPPING_GAP:
+        gaps = np.flatnonzero(np.diff(t[clipped]) > CLIPPING_GAP)
+        episode = clipped[gaps[-1] + 1 :] if gaps.size else clipped
+        worst = _worst_clipping(result, episode)
+        limits = f"[{result.params.rotor_force_min:g}, {result.params.rotor_force_max:g}] N"
+        return {
+            "cause": "rotor_limits",
+            "start_s": float(t[episode[0]]),
+            "ticks": int(episode.size),
+            "worst": worst,
+            **smallest,
+            "message": (
+                f"the rotor limits gave out: from {t[episode[0]]:.3f} s the cascade asked "
+                f"for forces beyond {limits} on {episode.size} ticks, worst {worst['rotor']} "
+                f"commanded {worst['commanded_N']:.1f} N at {worst['time_s']:.3f} s"
+            ),
+        }
+    quiet = f"no rotor was clipped in the last {CLIPPING_GAP:g} s"
+    if reason == "singularity":
+        return {
+            "cause": "singular_band",
+            **smallest,
+            "message": f"the chain was driven into the singular band with the rotors in range "
+            f"({quiet})",
+        }
+    return {
+        "cause": "tracking",
+        **smallest,
+        "message": f"the tracking itself: {quiet}, and the singularity margin |sin q21| "
+        f"stayed above {margin[k]:.3f}",
     }
 
 
@@ -1155,6 +1296,7 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
             "last_time_s": float(result.t[sat_rows[-1]]) if len(sat_rows) else None,
             "worst_excess_N": float(np.abs(excess).max()),
             "ticks_in_window": int(np.count_nonzero(result.saturated[window].any(axis=1))),
+            "worst": _worst_clipping(result),
         },
         "max_loop_residual": float(result.loop_residual.max()),
         "min_singularity_margin": float(np.abs(np.sin(result.q[:, 6])).min()),
@@ -1217,6 +1359,12 @@ def push_summary(result: Result, window: np.ndarray) -> dict:
     return summary
 
 
+def _stats_row(label: str, stats: dict) -> str:
+    """One line of the summary's table: final, RMS and max (``—`` where there is none)."""
+    cells = ("—" if stats[k] is None else f"{stats[k]:.4g}" for k in ("final", "rms", "max"))
+    return f"{label:24s}" + "".join(f"{cell:>10s}" for cell in cells)
+
+
 def summary_table(summary: dict) -> str:
     """The summary as a plain-text table for the terminal."""
     lines = [
@@ -1239,15 +1387,13 @@ def summary_table(summary: dict) -> str:
         ("q21_error_mrad", "q21 error (mrad)"),
         ("lateral_x_mm", "lateral x (mm)"),
     ):
-        s = summary[key]
-        lines.append(f"{label:24s}{s['final']:10.4g}{s['rms']:10.4g}{s['max']:10.4g}")
+        lines.append(_stats_row(label, summary[key]))
     if "normal_force_error_N" in summary:
         for key, label in (
             ("normal_force_error_N", "normal force (N)"),
             ("tangential_error_mm", "along the wall (mm)"),
         ):
-            s = summary[key]
-            lines.append(f"{label:24s}{s['final']:10.4g}{s['rms']:10.4g}{s['max']:10.4g}")
+            lines.append(_stats_row(label, summary[key]))
         overshoot = summary["force_overshoot_N"]
         lines.append(
             f"{'touch overshoot':24s}"
@@ -1268,9 +1414,11 @@ def summary_table(summary: dict) -> str:
     lines.append(f"{'max drone roll rate':24s}{summary['max_roll_rate_rad_s']:10.3f} rad/s")
     sat = summary["saturation"]
     if sat["ticks"]:
+        worst = sat["worst"]
         lines.append(
             f"{'rotor clipping':24s}{sat['ticks']:10d} ticks, {sat['first_time_s']:.3f}–"
             f"{sat['last_time_s']:.3f} s, worst {sat['worst_excess_N']:.3f} N"
+            + (f" ({worst['rotor']} at {worst['time_s']:.3f} s)" if worst else "")
         )
     else:
         lines.append(f"{'rotor clipping':24s}{'none':>10s}")
@@ -1292,4 +1440,7 @@ __all__ = [
     "simulate",
     "summarize",
     "summary_table",
+    "build_loop",
+    "SimulationLoop",
+    "CompiledLoop",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -426,3 +427,52 @@ def test_the_capability_command_prints_and_draws(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "along +z:   14.070" in out
     assert (tmp_path / "capability.png").stat().st_size > 20_000
+
+
+# -- the block's top, and pushes that stop early ------------------------------------
+@pytest.mark.parametrize("top", [1.4, 1.5])
+def test_a_block_with_no_face_at_the_tool_is_refused_by_its_top(top):
+    wall = Wall(point=(0.0, 0.5, 0.0), normal=(0.0, -1.0, 0.0), top=top)
+    with pytest.raises(flypar.ParameterError, match="no face to push") as info:
+        flypar.simulate("push", environment=[wall])
+    assert info.value.field == "top"
+    assert f"z = 1.5 m (the block's top is {top:g} m)" in str(info.value)
+
+
+@pytest.mark.parametrize("top", [1.65, 1.7, 1.705])
+def test_a_slide_that_would_leave_the_face_is_refused(top):
+    """The slide takes the tool from 1.5 to 1.7 m: the face must reach 1 cm above that."""
+    wall = Wall(point=(0.0, 0.5, 0.0), normal=(0.0, -1.0, 0.0), top=top)
+    with pytest.raises(flypar.ParameterError, match="the slide leaves the face") as info:
+        flypar.simulate("push", environment=[wall])
+    assert "to 1.7 m" in str(info.value)
+    shorter = PushPlan(slide=round(top - 1.5 - 0.0101, 4))  # what the message proposes
+    start_q_p = flypar.default_configuration()[list(flypar.Q_P)]
+    task = flypar.interaction.PushTask(shorter, wall, start_q_p)
+    assert task.contact_point[2] == pytest.approx(1.5)
+
+
+@pytest.mark.parametrize("duration", [8.8, 9.0, 9.5])
+def test_a_push_that_ends_before_the_slide_has_a_summary_of_the_whole_run(duration, tmp_path):
+    """Between the touch (8.76 s) and the slide (9.76 s) the slide's window is empty."""
+    result = flypar.simulate("push", duration=duration)
+    s = result.summary
+    assert s["window_s"] == [0.0, duration]
+    assert s["window_reason"].startswith(f"the whole run: it stopped at {duration:g} s, before")
+    assert "the slide along the wall" in s["window_reason"]
+    assert 0.0 < s["normal_force_error_N"]["max"] < 1.0
+    assert s["effector_error_mm"]["rms"] < 5.0
+    paths = result.save(tmp_path / "run")
+    assert {"push1_path", "push2_force", "replay"} <= set(paths)
+
+
+def test_a_push_that_diverges_before_the_slide_keeps_its_log_and_figures(tmp_path, capsys):
+    out = tmp_path / "run"
+    flags = ["--tool-force", "0,-20,0", "--tool-force-start", "8.9", "--quiet"]
+    assert main(["push", *flags, "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "diverged" in err and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert 8.9 < summary["diverged"]["time_s"] < 9.76
+    assert summary["window_s"][0] == 0.0
+    assert (out / "push2_force.png").stat().st_size > 0 and (out / "log.npz").exists()

@@ -312,3 +312,77 @@ def test_a_nan_in_the_plant_stops_the_run_with_the_log_up_to_it(robot_r, monkeyp
     assert info.value.reason == "nan" and info.value.time == pytest.approx(0.25)
     assert len(partial.t) == 250 and partial.t[-1] == pytest.approx(0.249)
     assert np.all(np.isfinite(partial.q)) and np.all(partial.rotor_forces[-1] > 0)
+
+
+# -- where results go, and a loop of one's own ----------------------------------------
+def test_save_refuses_a_folder_that_holds_another_run_unless_overwrite(robot_r, tmp_path):
+    first = flypar.simulate("stabilise", duration=0.05, robot=robot_r)
+    second = flypar.simulate("stabilise", duration=0.1, robot=robot_r)
+    first.save(tmp_path, replay=False)
+    figures = sorted(p.name for p in tmp_path.glob("fig*.png"))
+    with pytest.raises(flypar.OutputError, match="already holds another run"):
+        second.save(tmp_path, replay=False)
+    assert sorted(p.name for p in tmp_path.glob("fig*.png")) == figures  # nothing touched
+    assert json.loads((tmp_path / "summary.json").read_text())["duration_s"] == 0.05
+    second.save(tmp_path, replay=False, overwrite=True)
+    assert json.loads((tmp_path / "summary.json").read_text())["duration_s"] == 0.1
+    with pytest.raises(flypar.OutputError, match="not a folder"):
+        first.save(tmp_path / "summary.json")
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_a_loop_built_in_public_steps_as_simulate_runs(robot_r, engine):
+    loop = flypar.build_loop("square", duration=0.05, robot=robot_r, engine=engine)
+    assert isinstance(loop, flypar.SimulationLoop) and loop.k == 0 and not loop.done
+    while not loop.done:
+        assert loop.step() is None
+    assert loop.k == 51
+    stepped = loop.result()
+    whole = flypar.simulate("square", duration=0.05, robot=robot_r, engine=engine)
+    for name, column in whole.arrays().items():
+        assert np.array_equal(column, stepped.arrays()[name]), name
+    with pytest.raises(flypar.SimulationError, match="the run has ended .* no step after it"):
+        loop.step()
+    assert loop.k == 51
+
+
+def test_a_failed_loop_refuses_another_step(robot_r):
+    loop = flypar.build_loop("stabilise", divergence_bound=0.005, robot=robot_r)
+    failure = None
+    while not loop.done:
+        failure = loop.step()
+    assert failure is not None and failure[2] == "tracking_error"
+    with pytest.raises(flypar.SimulationError, match="the run has failed"):
+        loop.step()
+    with pytest.raises(DivergenceError):
+        loop.result()
+
+
+def test_a_square_too_fast_says_which_rotor_gave_out(robot_r):
+    """t_e = 1.0 s: the cascade asks for more than the rotors have, then diverges."""
+    with pytest.raises(DivergenceError, match="the rotor limits gave out") as info:
+        flypar.simulate("square", t_e=1.0, robot=robot_r)
+    cause = info.value.result.summary["diverged"]["cause"]
+    assert cause["cause"] == "rotor_limits" and 3.0 < cause["start_s"] < info.value.time
+    worst = cause["worst"]
+    assert worst["rotor"] == flypar.sim.rotor_name(worst["index"])
+    assert worst["limit_N"] in (0.0, 12.0) and abs(worst["commanded_N"] - worst["limit_N"]) > 50
+    assert worst["rotor"] in str(info.value) and f"{worst['commanded_N']:.1f} N" in str(info.value)
+
+
+def test_a_square_that_flies_at_its_limits_reports_its_worst_rotor(robot_r):
+    result = flypar.simulate("square", t_e=1.35, robot=robot_r)
+    sat = result.summary["saturation"]
+    assert sat["ticks_in_window"] > 0
+    worst = sat["worst"]
+    k = int(round(worst["time_s"] / 1e-3))
+    assert result.rotor_forces_commanded[k, worst["index"]] == worst["commanded_N"]
+    assert abs(worst["commanded_N"] - worst["limit_N"]) == pytest.approx(sat["worst_excess_N"])
+    assert f"({worst['rotor']} at " in flypar.sim.summary_table(result.summary)
+
+
+def test_a_square_driven_into_the_singular_band_says_so(robot_r):
+    with pytest.raises(DivergenceError, match="singular band") as info:
+        flypar.simulate("square", t_e=1.2, robot=robot_r)
+    cause = info.value.result.summary["diverged"]["cause"]
+    assert 0.05 <= cause["margin"] < 0.052 and cause["cause"] == "rotor_limits"
