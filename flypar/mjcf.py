@@ -7,7 +7,20 @@ mechanism exactly. flypar's Pinocchio model cuts it at joint ② to mirror the p
 parallel-robot modelling; in MuJoCo a weld equality would be a soft constraint
 (``solref``/``solimp``) that the solver keeps only approximately, so the tree is the
 faithful choice. Its coordinates are the paper's: the free joint is (x, y, z) of the
-tool and the orientation R = Rz(ψ) Ry(θ) Rx(φ) of F', then φ1 − φ, q21, φ2 − φ − q21.
+tool and the orientation R = Rz(ψ) Ry(θ) Rx(φ) of F', then φ1 − φ, q21, φ2 − φ − q21:
+:func:`q9_to_qpos` and :func:`qpos_to_q9` map the paper's q9 onto MuJoCo's ``qpos`` (10,)
+and back, :func:`v9_to_qvel` and :func:`qvel_to_v9` the rates onto ``qvel`` (9,).
+
+MuJoCo's ``qpos0`` (all hinges at 0) is the folded, singular pose: both links on top of
+each other. The model's keyframe ``home`` (:data:`HOME_KEY`) is the hover at the
+default pose (:func:`home`): the tool at (0, 0, 1.5) m, φ = q21 = 60°, each drone
+rolled as the hover needs (φ1 = −6.25°, φ2 = +6.25° for the default robot), at rest,
+with ``ctrl`` the hover's eight rotor forces;
+``mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)`` starts there. The
+hover is an exact equilibrium, not a stable one: from the key with its ``ctrl`` held,
+MuJoCo keeps the tool within 2e-16 m of (0, 0, 1.5) for 1 s (4e-14 m after 4 s), but a
+tilt error ε (rad) makes it drift about ½ g ε t² (1 mrad of pitch: 5 mm after 1 s,
+0.5 m after 10 s); only a controller holds it against errors.
 
 Each drone has its hector mesh (or a box with ``meshes=False``), one site per rotor
 and one actuator per rotor force: a motor on the site's z axis, its yaw moment ±c_tau
@@ -21,11 +34,142 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
 
+from .coordinates import PHI, PHI1, PHI2, PSI, Q21, Q_P, THETA
+from .equilibrium import HoverEquilibrium, hover_equilibrium
+from .model import default_configuration, load_robot
 from .params import HECTOR_MESH_URI, RobotParams, example_robot_data_share
+from .validation import as_vector
 
 #: Names of the eight actuators, drone 1's rotors 1–4 then drone 2's: the plant's order.
 ACTUATORS = tuple(f"drone{i}_rotor{k}" for i in (1, 2) for k in (1, 2, 3, 4))
+#: Name of the keyframe of the hover at the default pose (see :func:`home`).
+HOME_KEY = "home"
+
+
+# -- the paper's coordinates and MuJoCo's --------------------------------------
+def q9_to_qpos(q9: ArrayLike) -> np.ndarray:
+    """MuJoCo's ``qpos`` (10,) of the paper's configuration ``q9`` (9,).
+
+    Parameters
+    ----------
+    q9 : array_like, shape (9,)
+        ``[x, y, z, ψ, θ, φ, q21, φ1, φ2]`` (m, rad), :data:`flypar.COORDINATES`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (10,)
+        The free joint's tool position (x, y, z) and unit quaternion (w, x, y, z) of
+        R = Rz(ψ) Ry(θ) Rx(φ), then the hinges ① φ1 − φ, ③ q21, ② φ2 − φ − q21.
+    """
+    q9 = as_vector(q9, 9, "q9")
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(q9[PHI], q9[THETA], q9[PSI]))
+    return np.array(
+        [
+            *q9[:3],
+            quat.w,
+            quat.x,
+            quat.y,
+            quat.z,
+            q9[PHI1] - q9[PHI],
+            q9[Q21],
+            q9[PHI2] - q9[PHI] - q9[Q21],
+        ]
+    )
+
+
+def _rpy(qpos: np.ndarray) -> np.ndarray:
+    """(φ, θ, ψ) of the free joint's quaternion (normalised first)."""
+    w, x, y, z = qpos[3:7]
+    R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+    return pin.rpy.matrixToRpy(R)
+
+
+def qpos_to_q9(qpos: ArrayLike) -> np.ndarray:
+    """The paper's ``q9`` (9,) of MuJoCo's ``qpos`` (10,); the inverse of :func:`q9_to_qpos`.
+
+    Parameters
+    ----------
+    qpos : array_like, shape (10,)
+        MuJoCo's ``data.qpos`` of the model of :func:`mjcf_string`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (9,)
+        ``[x, y, z, ψ, θ, φ, q21, φ1, φ2]`` (m, rad), with θ in [−π/2, π/2] and
+        φ, ψ in [−π, π] (Pinocchio's ``matrixToRpy``); φ1, φ2 are φ plus the hinges.
+    """
+    qpos = as_vector(qpos, 10, "qpos")
+    phi, theta, psi = _rpy(qpos)
+    return np.array([*qpos[:3], psi, theta, phi, qpos[8], phi + qpos[7], phi + qpos[8] + qpos[9]])
+
+
+def v9_to_qvel(q9: ArrayLike, v9: ArrayLike) -> np.ndarray:
+    """MuJoCo's ``qvel`` (9,) of the rates ``v9`` = dq9/dt (9,) at ``q9`` (9,).
+
+    Parameters
+    ----------
+    q9 : array_like, shape (9,)
+        The configuration (m, rad): the angular velocity depends on (φ, θ).
+    v9 : array_like, shape (9,)
+        dq9/dt (m/s, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (9,)
+        The tool's linear velocity (world), F's angular velocity in F' (body frame, as
+        MuJoCo's free joint has it), then the rates of hinges ①, ③, ②.
+    """
+    q9, v9 = as_vector(q9, 9, "q9"), as_vector(v9, 9, "v9")
+    rpy = q9[[PHI, THETA, PSI]]
+    omega = pin.rpy.computeRpyJacobian(rpy) @ v9[[PHI, THETA, PSI]]
+    return np.array([*v9[:3], *omega, v9[PHI1] - v9[PHI], v9[Q21], v9[PHI2] - v9[PHI] - v9[Q21]])
+
+
+def qvel_to_v9(qpos: ArrayLike, qvel: ArrayLike) -> np.ndarray:
+    """dq9/dt (9,) of MuJoCo's ``qvel`` (9,) at ``qpos`` (10,); the inverse of :func:`v9_to_qvel`.
+
+    Parameters
+    ----------
+    qpos : array_like, shape (10,)
+        MuJoCo's ``data.qpos``.
+    qvel : array_like, shape (9,)
+        MuJoCo's ``data.qvel``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (9,)
+        ``[ẋ, ẏ, ż, ψ̇, θ̇, φ̇, q̇21, φ̇1, φ̇2]`` (m/s, rad/s); singular at θ = ±π/2.
+    """
+    qpos, qvel = as_vector(qpos, 10, "qpos"), as_vector(qvel, 9, "qvel")
+    rpy = _rpy(qpos)
+    phi_rate, theta_rate, psi_rate = np.linalg.solve(pin.rpy.computeRpyJacobian(rpy), qvel[3:6])
+    return np.array(
+        [
+            *qvel[:3],
+            psi_rate,
+            theta_rate,
+            phi_rate,
+            qvel[7],
+            phi_rate + qvel[6],
+            phi_rate + qvel[7] + qvel[8],
+        ]
+    )
+
+
+def home(params: RobotParams | None = None) -> HoverEquilibrium:
+    """The hover that the MJCF's ``home`` keyframe holds (the defaults when ``None``).
+
+    :func:`flypar.hover_equilibrium` at the default pose's chain
+    (:func:`flypar.default_configuration`: the tool at (0, 0, 1.5) m, φ = q21 = 60°):
+    the key's ``qpos`` is ``q9_to_qpos(home().q9)`` (the drones rolled as the hover
+    needs), its ``qvel`` zero, its ``ctrl`` ``home().rotor_forces`` (8,) (N, in
+    :data:`ACTUATORS`' order).
+    """
+    robot = load_robot(RobotParams() if params is None else params)
+    return hover_equilibrium(robot, default_configuration()[list(Q_P)])
 
 
 @functools.lru_cache(maxsize=1)
@@ -40,6 +184,11 @@ def _hector_mesh() -> tuple[np.ndarray, np.ndarray]:
 
 def _vec(values) -> str:
     return " ".join(f"{float(v):.12g}" for v in values)
+
+
+def _exact(values) -> str:
+    """Numbers as Python writes them back exactly (the keyframe is an exact equilibrium)."""
+    return " ".join(repr(float(v)) for v in values)
 
 
 def _drone(name: str, p: RobotParams, offset: float, meshes: bool) -> str:
@@ -67,8 +216,23 @@ def _drone(name: str, p: RobotParams, offset: float, meshes: bool) -> str:
 
 
 def mjcf_string(params: RobotParams | None = None, meshes: bool = True) -> str:
-    """The MJCF model (str) of the robot of ``params`` (the defaults when ``None``)."""
+    """The MJCF model (str) of the robot of ``params`` (the defaults when ``None``).
+
+    Parameters
+    ----------
+    params : RobotParams, optional
+        The robot; :class:`~flypar.RobotParams` ``()`` when ``None``.
+    meshes : bool
+        The hector mesh for each drone (inline), or a box when ``False``.
+
+    Returns
+    -------
+    str
+        The model, with the keyframe :data:`HOME_KEY` (``"home"``): the hover of
+        :func:`home`, its ``qpos``, zero ``qvel`` and the rotor forces in ``ctrl``.
+    """
     p = RobotParams() if params is None else params
+    hover = home(p)
     l, m_l = p.link_length, p.link_mass  # noqa: E741
     across = m_l * l * l / 12.0
     tube = _vec((across, p.link_axial_inertia, across))
@@ -124,6 +288,10 @@ def mjcf_string(params: RobotParams | None = None, meshes: bool = True) -> str:
   <actuator>
     {"".join(actuators)}
   </actuator>
+  <keyframe>
+    <key name="{HOME_KEY}" qpos="{_exact(q9_to_qpos(hover.q9))}"
+      ctrl="{_exact(hover.rotor_forces)}"/>
+  </keyframe>
 </mujoco>
 """
 
@@ -135,4 +303,14 @@ def write_mjcf(path, params: RobotParams | None = None, meshes: bool = True) -> 
     return path
 
 
-__all__ = ["ACTUATORS", "mjcf_string", "write_mjcf"]
+__all__ = [
+    "ACTUATORS",
+    "HOME_KEY",
+    "home",
+    "mjcf_string",
+    "q9_to_qpos",
+    "qpos_to_q9",
+    "qvel_to_v9",
+    "v9_to_qvel",
+    "write_mjcf",
+]

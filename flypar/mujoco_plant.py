@@ -4,7 +4,10 @@
 uses, so ``simulate(..., plant="mujoco")`` runs the same controller against it. It
 steps MuJoCo's RK4 ``substeps`` times per control period with the rotor forces held
 (clipped to the limits, optionally lagged); external forces and the walls' contact
-force are applied through ``xfrc_applied`` at the tool and the drones' CoMs.
+force are applied through ``xfrc_applied`` at the tool and the drones' CoMs. Its state
+maps onto the paper's q9 and dq9/dt by :func:`flypar.mjcf.q9_to_qpos`,
+:func:`~flypar.mjcf.qpos_to_q9`, :func:`~flypar.mjcf.v9_to_qvel` and
+:func:`~flypar.mjcf.qvel_to_v9`.
 Needs the optional ``mujoco`` package (``pip install -e '.[mujoco]'``; the test extra
 has it).
 """
@@ -12,15 +15,14 @@ has it).
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .allocation import Mixer, Saturation
 from .contact import check_walls, contact_force
 from .disturbances import RotorLag
 from .errors import InputError, ResourceError, SimulationError
-from .mjcf import mjcf_string
-from .model import PHI, PHI1, PHI2, PSI, Q21, THETA, Robot
+from .mjcf import mjcf_string, q9_to_qpos, qpos_to_q9, qvel_to_v9, v9_to_qvel
+from .model import Robot
 from .plant import PaperState
 from .validation import as_vector
 
@@ -72,24 +74,17 @@ class MujocoPlant(PaperState):
 
     # -- state ----------------------------------------------------------------
     def reset(self, q9: ArrayLike, v9: ArrayLike | None = None, time: float = 0.0) -> None:
-        """Start from the paper's ``q9`` (9,) and ``v9`` (9,) (at rest by default)."""
+        """Start from the paper's ``q9`` (9,) and ``v9`` (9,) (at rest by default).
+
+        MuJoCo's state is ``qpos = q9_to_qpos(q9)``, ``qvel = v9_to_qvel(q9, v9)``
+        (:mod:`flypar.mjcf`).
+        """
         q9 = as_vector(q9, 9, "q9")
         v9 = np.zeros(9) if v9 is None else as_vector(v9, 9, "v9")
         d = self.data
         self._mj.mj_resetData(self.model, d)
-        rpy = q9[[PHI, THETA, PSI]]
-        quat = pin.Quaternion(pin.rpy.rpyToMatrix(*rpy))
-        d.qpos[:3] = q9[:3]
-        d.qpos[3:7] = (quat.w, quat.x, quat.y, quat.z)
-        d.qpos[7] = q9[PHI1] - q9[PHI]
-        d.qpos[8] = q9[Q21]
-        d.qpos[9] = q9[PHI2] - q9[PHI] - q9[Q21]
-        rates = v9[[PHI, THETA, PSI]]
-        d.qvel[:3] = v9[:3]
-        d.qvel[3:6] = pin.rpy.computeRpyJacobian(rpy) @ rates  # body angular velocity
-        d.qvel[6] = v9[PHI1] - v9[PHI]
-        d.qvel[7] = v9[Q21]
-        d.qvel[8] = v9[PHI2] - v9[PHI] - v9[Q21]
+        d.qpos[:] = q9_to_qpos(q9)
+        d.qvel[:] = v9_to_qvel(q9, v9)
         self._mj.mj_forward(self.model, d)
         self.time = float(time)
         self.saturations = []
@@ -97,25 +92,9 @@ class MujocoPlant(PaperState):
             self.rotor_lag.reset()
 
     def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q9, v9), each (9,)."""
+        """(q9, v9), each (9,): :func:`~flypar.mjcf.qpos_to_q9` and ``qvel_to_v9`` of MuJoCo's."""
         qpos, qvel = self.data.qpos, self.data.qvel
-        w, x, y, z = qpos[3:7]
-        R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        phi, theta, psi = pin.rpy.matrixToRpy(R)
-        rates = np.linalg.solve(pin.rpy.computeRpyJacobian(np.array([phi, theta, psi])), qvel[3:6])
-        q9 = np.array([*qpos[:3], psi, theta, phi, qpos[8], phi + qpos[7], phi + qpos[8] + qpos[9]])
-        v9 = np.array(
-            [
-                *qvel[:3],
-                rates[2],
-                rates[1],
-                rates[0],
-                qvel[7],
-                rates[0] + qvel[6],
-                rates[0] + qvel[7] + qvel[8],
-            ]
-        )
-        return q9, v9
+        return qpos_to_q9(qpos), qvel_to_v9(qpos, qvel)
 
     def contact_force(self) -> np.ndarray:
         """The walls' force (3,) on the tool in the current state (N, world)."""
