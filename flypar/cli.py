@@ -666,7 +666,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         metavar="X",
         help="draw every physical parameter of each run's plant uniformly within ±X "
-        "(a fraction in [0, 0.5)) of the controller's, seeded by the run's seed",
+        "(a fraction in [0, 0.5)) of the plant's (--plant-params; default the controller's, "
+        "--params), seeded by the run's seed",
     )
     p.add_argument(
         "--seeds",

@@ -134,8 +134,9 @@ def run_one(
 ) -> dict:
     """One square run; returns its row of ``runs.csv`` (never raises for a diverged run).
 
-    With ``mismatch`` > 0 the plant's parameters are drawn around the controller's
-    (:func:`mismatched_params`, seeded by ``seed``) and the row keeps them.
+    With ``mismatch`` > 0 the plant's parameters are drawn around ``plant_params``
+    (default: the controller's, ``params``; :func:`mismatched_params`, seeded by ``seed``)
+    and the row keeps them.
     """
     from .control import Gains
     from .sim import simulate
@@ -241,7 +242,12 @@ def check_scheduler(address: str, timeout: float = 2.0) -> None:
 
 
 def aggregate(runs: Iterable[dict]) -> list[dict]:
-    """The table by noise level: success rate, error mean ± std (successful runs), forces."""
+    """The table by noise level: its success rate, and over its successful runs the error's
+    mean ± std, the commanded rotor forces' range and the clipped ticks (their sum).
+
+    A run that diverged or failed has no part in the errors, forces or ticks: its log
+    stops early (its window is not the scenario's) and ends in the divergence.
+    """
     table = []
     runs = list(runs)
     for noise in sorted({r["noise"] for r in runs}):
@@ -270,14 +276,15 @@ def aggregate(runs: Iterable[dict]) -> list[dict]:
                 "effector_max_mm_std": peak_std,
                 "rotor_force_min_N": min(forces_lo) if ok else math.nan,
                 "rotor_force_max_N": max(forces_hi) if ok else math.nan,
-                "saturation_ticks": int(sum(r["saturation_ticks"] for r in group)),
+                "saturation_ticks": int(sum(r["saturation_ticks"] for r in ok)),
             }
         )
     return table
 
 
 def markdown(table: Sequence[dict], runs: Sequence[dict] = ()) -> str:
-    """The sweep's table in Markdown; with ``runs``, a line saying the errors' window."""
+    """The sweep's table in Markdown; with ``runs``, a footer saying what the table is over:
+    the successful runs' window once, then how many runs diverged or failed, and when."""
     lines = [
         "| noise | success | effector RMS (mm) | effector max (mm) | rotor forces (N) "
         "| clipped ticks |",
@@ -285,10 +292,7 @@ def markdown(table: Sequence[dict], runs: Sequence[dict] = ()) -> str:
     ]
     for row in table:
         if row["succeeded"] == 0:
-            lines.append(
-                f"| {row['noise']:g} | 0/{row['runs']} | no successful run | — | — "
-                f"| {row['saturation_ticks']} |"
-            )
+            lines.append(f"| {row['noise']:g} | 0/{row['runs']} | no successful run | — | — | — |")
             continue
         lines.append(
             f"| {row['noise']:g} | {row['succeeded']}/{row['runs']} "
@@ -297,11 +301,51 @@ def markdown(table: Sequence[dict], runs: Sequence[dict] = ()) -> str:
             f"| {row['rotor_force_min_N']:.2f} – {row['rotor_force_max_N']:.2f} "
             f"| {row['saturation_ticks']} |"
         )
-    windows = sorted({r["window"] for r in runs if r.get("window")})
-    if windows:
+    footer = _footer(runs)
+    if footer:
         lines.append("")
-        lines.append("Errors over the window " + "; ".join(windows) + ".")
+        lines.extend(footer)
     return "\n".join(lines) + "\n"
+
+
+def _footer(runs: Sequence[dict]) -> list[str]:
+    """What the table is over (the successful runs, their window), and the runs left out."""
+    if not runs:
+        return []
+    lines = []
+    windows = sorted({r["window"] for r in runs if r["status"] == "ok" and r.get("window")})
+    if windows:
+        lines.append(
+            "Over the successful runs: clipped ticks over the whole run, errors and "
+            "commanded rotor forces over the window " + "; ".join(windows) + "."
+        )
+    for status, what in (("diverged", "diverged"), ("error", "failed with an error")):
+        left_out = [r for r in runs if r["status"] == status]
+        if not left_out:
+            continue
+        runs_word = "run" if len(runs) == 1 else "runs"
+        which = ", ".join(
+            f"noise {r['noise']:g} seed {r['seed']}"
+            + (f" at t = {when:g} s" if (when := _diverged_at(r)) is not None else "")
+            for r in left_out
+        )
+        lines.append(f"{len(left_out)} of {len(runs)} {runs_word} {what}: {which}.")
+    return lines
+
+
+#: The time a run's message starts with (:class:`flypar.errors.SimulationError`).
+_MESSAGE_TIME = re.compile(r"t = ([-+0-9.eE]+) s: ")
+
+
+def _diverged_at(row: dict) -> float | None:
+    """When a diverged run diverged (s), from its message; ``None`` for other runs."""
+    if row["status"] != "diverged":
+        return None
+    match = _MESSAGE_TIME.match(row.get("message") or "")
+    if match is not None:
+        return float(match.group(1))
+    duration = row.get("duration_s")
+    return float(duration) if duration is not None and math.isfinite(duration) else None
 
 
 def _plot(table: Sequence[dict], path: Path) -> None:
@@ -434,9 +478,10 @@ def sweep(
         As for :func:`flypar.simulate` (``duration`` shortens every run).
     mismatch : float
         A fraction in [0, 0.5): each run's plant draws every physical parameter
-        (:data:`MISMATCHED`) uniformly within ±``mismatch`` of the controller's
-        (or of ``plant_params``), seeded by the run's seed; ``runs.csv`` keeps the
-        drawn values (``plant_*`` columns) and ``mismatch.png`` plots the errors.
+        (:data:`MISMATCHED`) uniformly within ±``mismatch`` of the plant's,
+        ``plant_params`` (default: the controller's, ``params``), seeded by the run's
+        seed; ``runs.csv`` keeps the drawn values (``plant_*`` columns) and
+        ``mismatch.png`` plots the errors.
     workers : int, optional
         Local processes (default: the machine's cores). Ignored with ``scheduler``.
     scheduler : str, optional
