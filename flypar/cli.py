@@ -202,7 +202,7 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
         "--wind-axes",
         default="yz",
         metavar="AXES",
-        help='world axes of the wind (default "yz", the robot\'s plane; "xyz" in 3-D)',
+        help='world axes of the wind, with --wind (default "yz", the robot\'s plane; "xyz" in 3-D)',
     )
     group.add_argument(
         "--delay",

@@ -85,8 +85,8 @@ class Disturbances:
 
     @property
     def any(self) -> bool:
-        """Whether any disturbance is on."""
-        return self != Disturbances()
+        """Whether any disturbance is on (a setting of one that is off does not count)."""
+        return bool(self.differences())
 
     @property
     def external(self) -> bool:
@@ -105,12 +105,22 @@ class Disturbances:
         )
 
     def differences(self) -> dict:
-        """The fields that differ from the defaults, by name (for a run's summary)."""
+        """The fields that differ from the defaults, by name (for a run's summary).
+
+        Only the disturbances that act: without wind (``wind_std`` 0) its axes and
+        correlation time change nothing and are left out, and so are the start and
+        period of a zero tool force.
+        """
         default = Disturbances()
+        inert = set()
+        if self.wind_std == 0.0:
+            inert |= {"wind_axes", "wind_correlation_time"}
+        if not any(self.tool_force):
+            inert |= {"tool_force_start", "tool_force_period"}
         return {
             name: (list(value) if isinstance(value, tuple) else value)
             for name in self.__dataclass_fields__
-            if (value := getattr(self, name)) != getattr(default, name)
+            if name not in inert and (value := getattr(self, name)) != getattr(default, name)
         }
 
 

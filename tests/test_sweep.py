@@ -1,7 +1,8 @@
-"""The sweep's help, table and footer."""
+"""The sweep's help, table and footer, and the disturbances a run reports."""
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import asdict
 
@@ -9,7 +10,7 @@ import pytest
 
 import flypar
 from flypar.cli import main
-from flypar.sweep import aggregate, markdown, mismatched_params, read_runs, run_one
+from flypar.sweep import aggregate, markdown, mismatched_params, read_runs, run_one, sweep
 
 
 def _help(capsys, command: str) -> str:
@@ -105,3 +106,38 @@ def test_a_sweep_with_a_diverged_run_prints_one_window(tmp_path, capsys):
     assert runs[0.1]["window"] not in printed  # the diverged run's own, cut window
     assert printed.count("window") == 1
     assert (out / "sweep.md").read_text() in printed
+
+
+# -- the disturbances a run reports ------------------------------------------------------
+def test_wind_settings_without_wind_are_not_a_disturbance():
+    calm = flypar.Disturbances(wind_axes="xyz", wind_correlation_time=2.0)
+    assert calm.differences() == {} and not calm.any
+    idle = flypar.Disturbances(tool_force_start=5.0, tool_force_period=1.0)
+    assert idle.differences() == {} and not idle.any
+    windy = flypar.Disturbances(wind_std=0.2, wind_axes="xyz")
+    assert windy.differences() == {"wind_std": 0.2, "wind_axes": "xyz"} and windy.any
+    push = flypar.Disturbances(tool_force=(0.0, 1.0, 0.0), tool_force_start=5.0)
+    assert push.differences() == {"tool_force": [0.0, 1.0, 0.0], "tool_force_start": 5.0}
+
+
+def test_wind_axes_without_wind_is_not_reported_by_the_command(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["stabilise", "--duration", "0.05", "--quiet", "--no-replay", "--format", "png"]
+    assert main([*argv, "--wind-axes", "xyz", "--out", str(out)]) == 0, capsys.readouterr().err
+    printed = capsys.readouterr().out
+    assert "disturbances" not in printed
+    assert json.loads((out / "summary.json").read_text())["disturbances"] == {}
+
+
+def test_a_sweep_with_wind_axes_only_records_no_disturbance(tmp_path):
+    out = tmp_path / "sweep"
+    sweep(
+        [1e-3],
+        1,
+        duration=0.02,
+        workers=1,
+        disturbances=flypar.Disturbances(wind_axes="x"),
+        out=out,
+        progress=False,
+    )
+    assert json.loads((out / "sweep.json").read_text())["disturbances"] is None
