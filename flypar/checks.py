@@ -236,7 +236,7 @@ def check_clearance(robot: Robot, poses, walls, tool_force_normal=None) -> dict[
             smallest[body] = min(smallest.get(body, math.inf), clearance)
             if clearance < 0.0:
                 raise TrajectoryError(
-                    f"{_body_name(body)} would enter a wall's solid at t = {t:.2f} s: clearance "
+                    f"{_body_name(body)} would enter a wall's solid: clearance "
                     f"{clearance * 1e3:.1f} mm (the chain at y = {q_p[0]:.3f} m, z = "
                     f"{q_p[1]:.3f} m, φ = {math.degrees(q_p[2]):.1f}°, q21 = "
                     f"{math.degrees(q_p[3]):.1f}°)",

@@ -93,6 +93,9 @@ class SimulationError(FlyparError, RuntimeError):
 class TrajectoryError(FlyparError, ValueError):
     """A desired trajectory is unsafe: near a Type-2 singularity, or the drones would collide.
 
+    The message starts with the time (``t = 4.680 s: …``); ``message`` says what happens
+    there, without the time again.
+
     Attributes
     ----------
     time : float
