@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from .equilibrium import hover_equilibrium
 from .errors import ParameterError
+from .kinematics import SINGULARITY_THRESHOLD
 from .model import Robot
 from .validation import as_vector
 
@@ -28,6 +29,38 @@ SCAN_STEP = 1.0
 SCAN_LIMIT = 200.0
 #: Width (N) of the final bracket of the capability.
 TOLERANCE = 1e-9
+#: The range (deg) of a pose's angles φ and q21 given in degrees (the command, the figure).
+ANGLE_RANGE_DEG = (-180.0, 180.0)
+#: The span (deg) of each angle of :func:`capability_figure`'s map, widened to hold its pose.
+MAP_RANGE_DEG = (10.0, 170.0)
+
+
+def check_angle_deg(name: str, value: float, *, singular_band: bool = False) -> float:
+    """``value`` (deg) if it is an angle in :data:`ANGLE_RANGE_DEG`; with ``singular_band``
+    (for q21) also outside the Type-2 singular band ``|sin q21| <``
+    :data:`~flypar.kinematics.SINGULARITY_THRESHOLD` (the links aligned).
+
+    Raises
+    ------
+    ParameterError
+        On ``name``, with the value and the range or the band.
+    """
+    lo, hi = ANGLE_RANGE_DEG
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ParameterError(name, value, "must be a number (deg)")
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ParameterError(
+            name, value, f"must be in [{lo:g}, {hi:g}] (the angles are in degrees)"
+        )
+    margin = abs(math.sin(math.radians(value)))
+    if singular_band and margin < SINGULARITY_THRESHOLD:
+        raise ParameterError(
+            name,
+            value,
+            f"must be out of the singular band |sin q21| < {SINGULARITY_THRESHOLD:g} (the links "
+            f"aligned; here |sin q21| = {margin:.4f})",
+        )
+    return float(value)
 
 
 def rotor_margin(robot: Robot, q_p: np.ndarray, direction: np.ndarray, force: float) -> float:
@@ -80,7 +113,7 @@ def force_capability(robot: Robot, q_p: ArrayLike, direction: ArrayLike) -> floa
     if low < 0.0:
         raise ParameterError(
             "q_p",
-            tuple(q_p),
+            tuple(float(x) for x in q_p),
             f"the pose cannot be held at rest within the rotor limits (a rotor is "
             f"{-low:.3g} N beyond them)",
         )
@@ -151,17 +184,40 @@ def capability_map(
     return maps
 
 
+def _map_axis(value: float, step: float) -> np.ndarray:
+    """The grid (deg) of one angle of the map: :data:`MAP_RANGE_DEG` by ``step``, widened by
+    whole steps until it holds ``value``."""
+    lo, hi = MAP_RANGE_DEG
+    below = math.ceil((lo - value) / step - 1e-9) if value < lo else 0
+    above = math.ceil((value - hi) / step - 1e-9) if value > hi else 0
+    return np.arange(lo - below * step, hi + above * step + 1e-9, step)
+
+
 def capability_figure(robot: Robot, phi_deg: float, q21_deg: float, path=None, step: float = 10.0):
     """Heat maps of the largest push along ±y and ±z over the chain's shapes (φ, q21), the
-    pose (``phi_deg``, ``q21_deg``) marked, and its capability in every direction."""
+    pose (``phi_deg``, ``q21_deg``) marked, and its capability in every direction.
+
+    The map spans :data:`MAP_RANGE_DEG` in both angles, widened to hold the pose.
+
+    Raises
+    ------
+    ParameterError
+        If an angle is outside :data:`ANGLE_RANGE_DEG` or q21 is in the singular band
+        (:func:`check_angle_deg`), or the pose cannot be held at rest.
+    """
     import matplotlib
 
+    phi_deg = check_angle_deg("phi_deg", phi_deg)
+    q21_deg = check_angle_deg("q21_deg", q21_deg, singular_band=True)
+    angles = np.radians(np.arange(0.0, 360.0, 5.0))  # the pose's reach first: it may not hover
+    q_p = [0.0, 1.5, math.radians(phi_deg), math.radians(q21_deg)]
+    reach = [force_capability(robot, q_p, (math.cos(a), math.sin(a))) for a in angles]
     if path is not None:
         matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    phi = np.arange(10.0, 170.0 + 1e-9, step)
-    q21 = np.arange(10.0, 170.0 + 1e-9, step)
+    phi = _map_axis(phi_deg, step)
+    q21 = _map_axis(q21_deg, step)
     maps = capability_map(robot, np.radians(phi), np.radians(q21))
     fig = plt.figure(figsize=(13, 6.5), layout="constrained")
     grid = fig.add_gridspec(2, 3, width_ratios=(1, 1, 1.1))
@@ -177,9 +233,6 @@ def capability_figure(robot: Robot, phi_deg: float, q21_deg: float, path=None, s
         ax.set_ylabel("q21 (deg)")
     fig.colorbar(image, ax=fig.axes, shrink=0.8, label="N (blank: the shape cannot hover)")
     polar = fig.add_subplot(grid[:, 2], projection="polar")
-    angles = np.radians(np.arange(0.0, 360.0, 5.0))
-    q_p = [0.0, 1.5, math.radians(phi_deg), math.radians(q21_deg)]
-    reach = [force_capability(robot, q_p, (math.cos(a), math.sin(a))) for a in angles]
     polar.plot(np.append(angles, angles[0]), np.append(reach, reach[0]), "-", color="tab:blue")
     polar.set_title(
         f"at φ = {phi_deg:g}°, q21 = {q21_deg:g}° (★): largest push (N) per direction\n"
@@ -193,4 +246,13 @@ def capability_figure(robot: Robot, phi_deg: float, q21_deg: float, path=None, s
     return fig
 
 
-__all__ = ["DIRECTIONS", "capability_figure", "capability_map", "force_capability", "rotor_margin"]
+__all__ = [
+    "ANGLE_RANGE_DEG",
+    "DIRECTIONS",
+    "MAP_RANGE_DEG",
+    "capability_figure",
+    "capability_map",
+    "check_angle_deg",
+    "force_capability",
+    "rotor_margin",
+]

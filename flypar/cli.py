@@ -495,25 +495,47 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     _add_disturbance_flags(parser)
 
 
+def _angle(singular_band: bool = False):
+    """An argparse type: an angle in degrees, as :func:`flypar.capability.check_angle_deg`."""
+
+    def parse(text: str) -> float:
+        from .capability import check_angle_deg
+
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number (deg)") from None
+        try:
+            return check_angle_deg("angle", value, singular_band=singular_band)
+        except FlyparError as exc:
+            raise argparse.ArgumentTypeError(f"{text}° {exc.reason}") from None
+
+    return parse
+
+
 def _cmd_capability(args: argparse.Namespace) -> int:
     import math
 
-    from .capability import capability_figure, force_capability
+    from .capability import DIRECTIONS, capability_figure, force_capability
+    from .errors import ParameterError
     from .model import load_robot
 
     robot = load_robot(_load_params(args))
     q_p = [0.0, 1.5, math.radians(args.phi), math.radians(args.q21)]
+    try:  # every value before the first line: a pose that cannot hover is refused first
+        reach = {name: force_capability(robot, q_p, u) for name, u in DIRECTIONS.items()}
+    except ParameterError as exc:
+        if exc.field != "q_p":
+            raise
+        args.parser.error(
+            f"argument --phi/--q21: φ = {args.phi:g}°, q21 = {args.q21:g}°: {exc.reason}"
+        )
     print(
         f"largest tool force (N) at φ = {args.phi:g}°, q21 = {args.q21:g}°, rotors within "
         f"[{robot.params.rotor_force_min:g}, {robot.params.rotor_force_max:g}] N:"
     )
-    for name, u in (
-        ("+y", (1.0, 0.0)),
-        ("-y", (-1.0, 0.0)),
-        ("+z", (0.0, 1.0)),
-        ("-z", (0.0, -1.0)),
-    ):
-        print(f"  along {name}: {force_capability(robot, q_p, u):8.3f}")
+    for name, force in reach.items():
+        print(f"  along {name}: {force:8.3f}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = capability_figure(robot, args.phi, args.q21, out / "capability.png", step=args.step)
@@ -619,10 +641,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_params(p)
     p.add_argument(
-        "--phi", type=float, default=100.0, metavar="DEG", help="φ of the pose (deg, default 100)"
+        "--phi",
+        type=_angle(),
+        default=100.0,
+        metavar="DEG",
+        help="φ of the pose (deg, in [-180, 180]; default 100)",
     )
     p.add_argument(
-        "--q21", type=float, default=60.0, metavar="DEG", help="q21 of the pose (deg, default 60)"
+        "--q21",
+        type=_angle(singular_band=True),
+        default=60.0,
+        metavar="DEG",
+        help="q21 of the pose (deg, in [-180, 180] and out of the singular band around 0 and "
+        "±180, the links aligned; default 60)",
     )
     p.add_argument(
         "--step",
