@@ -509,7 +509,8 @@ def simulate(
         plant=plant,
         engine=engine,
     )
-    return loop.run(progress)
+    loop.run(progress=progress)
+    return loop.result()
 
 
 def build_loop(
@@ -545,11 +546,12 @@ def build_loop(
 
     Takes every keyword of :func:`simulate` (but ``progress``, an option of
     :meth:`SimulationLoop.run`) and refuses the same bad options before any time
-    is spent. ``loop.step()`` runs one control period (1 ms), ``loop.run()`` runs
-    to the end and returns the :class:`Result` (or raises the
-    :class:`~flypar.errors.DivergenceError` that :func:`simulate` raises);
-    ``loop.k`` is the next tick, ``loop.log`` the log filled so far, ``loop.done``
-    whether the run has ended. ``simulate(...)`` is ``build_loop(...).run()``.
+    is spent. ``loop.step()`` runs one control period (1 ms), ``loop.run(n)`` runs
+    ``n`` of them (``loop.run()``: to the end), and ``loop.result()`` gives the
+    :class:`Result` (or raises the :class:`~flypar.errors.DivergenceError` that
+    :func:`simulate` raises); ``loop.k`` is the next tick, ``loop.log`` the log
+    filled so far, ``loop.done`` whether the run has ended. ``simulate(...)`` is
+    ``loop = build_loop(...); loop.run(); loop.result()``.
 
     Parameters
     ----------
@@ -787,6 +789,8 @@ class SimulationLoop:
     """The next tick."""
     failure: tuple | None = None
     """``(rows kept, message, reason)`` once the run has failed."""
+    wall_time: float = 0.0
+    """Wall time (s) spent in :meth:`step` and :meth:`run` so far."""
 
     @property
     def done(self) -> bool:
@@ -796,24 +800,61 @@ class SimulationLoop:
     def step(self) -> tuple | None:
         """Run tick :attr:`k` and the plant up to the next one; return a failure or None.
 
+        A failure is ``(rows kept, message, reason)`` (:attr:`failure`).
+
         Raises
         ------
         SimulationError
             When the run has ended (:attr:`done`): its last tick is logged, or it failed.
         """
+        return self.run(1)
+
+    def run(self, n: int | None = None, progress: bool = False) -> tuple | None:
+        """Run ``n`` control periods (``None``: all that are left), fewer if the run ends.
+
+        Returns the failure, or None; :meth:`result` then gives the :class:`Result`.
+        ``progress`` shows a progress bar.
+
+        Raises
+        ------
+        SimulationError
+            When the run has ended already (:attr:`done`).
+        InputError
+            ``n`` is not a positive number of periods.
+        """
         self._check_not_done()
-        k = self.k
-        failure = self.tick()
-        if failure is None and self.task is not None and self.task.finished(k * self.options.dt):
-            self.n = k
-        if failure is None:
-            if k < self.n:
-                failure = self.advance(self.log["rotor_forces_commanded"][k])
-            else:
-                self.last_row()
-        self.k = k + 1
-        self.failure = failure
-        return failure
+        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1):
+            raise InputError(f"n must be a positive number of control periods, got {n!r}")
+        end = self.n + 1 if n is None else self.k + int(n)
+        bar = _progress(min(end, self.n + 1) - self.k, self.options, progress)
+        started = time.perf_counter()
+        try:
+            while not self.done and self.k < end:
+                before = self.k
+                self._run(min(self.k + (KERNEL_CHUNK if bar is not None else end), end))
+                if bar is not None:
+                    bar.update(self.k - before)
+        finally:
+            self.wall_time += time.perf_counter() - started
+            if bar is not None:
+                bar.close()
+        return self.failure
+
+    def _run(self, end: int) -> None:
+        """Run the ticks before ``end`` (fewer if the run ends first)."""
+        while not self.done and self.k < end:
+            k = self.k
+            failure = self.tick()
+            if failure is None and self.task is not None:
+                if self.task.finished(k * self.options.dt):
+                    self.n = k
+            if failure is None:
+                if k < self.n:
+                    failure = self.advance(self.log["rotor_forces_commanded"][k])
+                else:
+                    self.last_row()
+            self.k = k + 1
+            self.failure = failure
 
     def _check_not_done(self) -> None:
         if self.done:
@@ -823,21 +864,6 @@ class SimulationLoop:
                 "there is no step after it; read loop.result(), or build a new loop",
                 self.k * self.options.dt,
             )
-
-    def run(self, progress: bool = False) -> Result:
-        """Step to the end and return the :class:`Result` (a DivergenceError on a failure)."""
-        bar = _progress(self.n, self.options, progress)
-        started = time.perf_counter()
-        try:
-            while not self.done:
-                self.step()
-                if bar is not None and self.k % 100 == 0:
-                    bar.update(self.k - bar.n)
-        finally:
-            if bar is not None:
-                bar.update(self.k - bar.n)
-                bar.close()
-        return self.result(time.perf_counter() - started)
 
     # -- the parts of one step (flypar.envs calls them itself) -----------------
     def tick(self) -> tuple | None:
@@ -968,8 +994,10 @@ class SimulationLoop:
     def result(self, wall: float | None = None) -> Result:
         """The run's Result so far; a DivergenceError (carrying it) after a failure.
 
-        ``wall`` is the wall time (s) the run took, for the summary's real-time factor.
+        ``wall`` is the wall time (s) the run took, for the summary's real-time factor
+        (default: the time spent in :meth:`step` and :meth:`run`, :attr:`wall_time`).
         """
+        wall = self.wall_time if wall is None else wall
         options, task = self.options, self.task
         phases = None if task is None else dict(task.phases)
         if self.failure is not None:
@@ -1064,12 +1092,8 @@ class CompiledLoop(SimulationLoop):
             self._task,
         )
 
-    def step(self) -> tuple | None:
-        """Run tick :attr:`k` and the plant up to the next one in the kernel."""
-        self._check_not_done()
-        return self._run(self.k + 1)
-
-    def _run(self, end: int) -> tuple | None:
+    def _run(self, end: int) -> None:
+        """Run the ticks before ``end`` in the kernel (fewer if the run ends first)."""
         self.k = self._kernel.run(self.k, end)
         self.n = self._kernel.last_tick
         if self._task is not None:  # the phases reached, as the Python task keeps them
@@ -1078,21 +1102,6 @@ class CompiledLoop(SimulationLoop):
         rows, reason, message, value = self._kernel.failure
         if rows >= 0:
             self.failure = _failure(rows, reason, message, value, self.options)
-        return self.failure
-
-    def run(self, progress: bool = False) -> Result:
-        """Run to the end in the kernel and return the :class:`Result`."""
-        bar = _progress(self.n, self.options, progress)
-        started = time.perf_counter()
-        try:
-            while not self.done:
-                self._run(min(self.k + KERNEL_CHUNK, self.n + 1))
-                if bar is not None:
-                    bar.update(self.k - bar.n)
-        finally:
-            if bar is not None:
-                bar.close()
-        return self.result(time.perf_counter() - started)
 
 
 def _kernel_task(task: PushTask):

@@ -344,6 +344,14 @@ def test_a_loop_built_in_public_steps_as_simulate_runs(robot_r, engine):
     with pytest.raises(flypar.SimulationError, match="the run has ended .* no step after it"):
         loop.step()
     assert loop.k == 51
+    chunked = flypar.build_loop("square", duration=0.05, robot=robot_r, engine=engine)
+    assert chunked.run(20) is None and chunked.k == 20 and not chunked.done
+    assert chunked.run(1000) is None and chunked.k == 51 and chunked.done  # stops at the end
+    for name, column in whole.arrays().items():
+        assert np.array_equal(column, chunked.result().arrays()[name]), name
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(InputError, match="positive number of control periods"):
+            flypar.build_loop("stabilise", duration=0.01, robot=robot_r).run(bad)
 
 
 def test_a_failed_loop_refuses_another_step(robot_r):

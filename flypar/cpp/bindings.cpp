@@ -437,9 +437,65 @@ NB_MODULE(_kernel, m) {
             return h.loop->run(begin, end);
           },
           "begin"_a, "end"_a)
+      .def("start", [](LoopHolder& h) { return h.loop->start(); })
+      .def(
+          "act",
+          [](LoopHolder& h, int k, int count, const Vec8& action, bool residual,
+             double force_max, Array observation) {
+            if (observation.size() < 30) throw std::invalid_argument("observation too small");
+            ActionStep step;
+            {
+              nb::gil_scoped_release release;
+              step = h.loop->act(k, count, action, residual, force_max);
+              h.loop->observe(step.k, observation.data());
+            }
+            return std::make_tuple(step.k, step.reward, step.terminated, step.truncated);
+          },
+          "k"_a, "count"_a, "action"_a, "residual"_a, "force_max"_a, "observation"_a)
+      .def(
+          "observe",
+          [](const LoopHolder& h, int k, Array observation) {
+            if (observation.size() < 30) throw std::invalid_argument("observation too small");
+            h.loop->observe(k, observation.data());
+          },
+          "k"_a, "observation"_a)
+      .def("finish", [](LoopHolder& h, int k) { h.loop->finish(k); }, "k"_a)
       .def_prop_ro("last_tick", [](const LoopHolder& h) { return h.loop->last_tick(); })
       .def_prop_ro("failure", [](const LoopHolder& h) {
         const LoopFailure& f = h.loop->failure();
         return std::make_tuple(f.rows, f.reason, f.message, f.value);
       });
+
+  // flypar.envs.FlyparVectorEnv.step: Loop.act for each robot, on `threads` threads
+  // with the GIL released. Row i of each array is robot i's; `active[i]` false skips it.
+  m.def(
+      "act_batch",
+      [](std::vector<LoopHolder*> loops, nb::ndarray<int, nb::numpy, nb::c_contig> k,
+         int count, Array actions, bool residual, double force_max, Array observations,
+         Array rewards, BoolArray terminated, BoolArray truncated, BoolArray active,
+         int threads) {
+        const long n = static_cast<long>(loops.size());
+        const size_t width = n > 0 ? observations.size() / static_cast<size_t>(n) : 0;
+        if (k.size() != static_cast<size_t>(n) || actions.size() != 8 * loops.size() ||
+            rewards.size() != loops.size() || terminated.size() != loops.size() ||
+            truncated.size() != loops.size() || active.size() != loops.size() || width < 30)
+          throw std::invalid_argument("act_batch: one row per robot in every array");
+        for (LoopHolder* h : loops)
+          if (h == nullptr || !h->loop) throw std::invalid_argument("act_batch: no loop");
+        nb::gil_scoped_release release;
+#pragma omp parallel for num_threads(threads) schedule(static)
+        for (long i = 0; i < n; ++i) {
+          if (!active.data()[i]) continue;
+          const Vec8 action = Eigen::Map<const Vec8>(actions.data() + 8 * i);
+          const ActionStep step = loops[i]->loop->act(k.data()[i], count, action, residual,
+                                                      force_max);
+          loops[i]->loop->observe(step.k, observations.data() + width * i);
+          k.data()[i] = step.k;
+          rewards.data()[i] = step.reward;
+          terminated.data()[i] = step.terminated;
+          truncated.data()[i] = step.truncated;
+        }
+      },
+      "loops"_a, "k"_a, "count"_a, "actions"_a, "residual"_a, "force_max"_a,
+      "observations"_a, "rewards"_a, "terminated"_a, "truncated"_a, "active"_a, "threads"_a);
 }

@@ -1,6 +1,7 @@
 // Mirrors flypar/sim.py: SimulationLoop.step (tick, then advance or last_row).
 #include "loop.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace flypar {
@@ -51,7 +52,7 @@ int Loop::run(int begin, int end) {
       last_row(k);
     }
   }
-  return end;
+  return std::min(end, n_ + 1);
 }
 
 bool Loop::tick(int k) {
@@ -115,6 +116,8 @@ bool Loop::tick(int k) {
       if (out_of_bounds(k, q9, desired, error)) return false;
     }
   }
+  rate_ = rate;
+  acceleration_ = acceleration;
   cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b,
                 in_force_control ? &contact : nullptr, tool_force, out_);
   predicted_ = out_.predicted_acceleration;
@@ -169,6 +172,68 @@ bool Loop::advance(int k) {
     return false;
   }
   return true;
+}
+
+ActionStep Loop::act(int k, int count, const Vec8& action, bool residual, double force_max) {
+  ActionStep step;
+  step.k = k;
+  for (int i = 0; i < count; ++i) {
+    if (k >= n_) {
+      step.truncated = true;
+      break;
+    }
+    auto command = row<8>(log_.rotor_forces_commanded, k);
+    const Vec8 forces = residual ? Vec8(command + action) : action;
+    if (forces != command) {  // the policy's, not the cascade's
+      command = forces;
+      out_.rotor_forces = forces;
+      predicted_ = cascade_.predict(forces);
+    }
+    const bool advanced = advance(k);
+    step.reward += reward(k, force_max);
+    if (advanced) tick(step.k = ++k);
+    if (failure_.rows >= 0) {
+      step.terminated = true;
+      break;
+    }
+    if (task_ != nullptr && task_->finished(k * in_.dt)) {
+      step.truncated = true;
+      break;
+    }
+  }
+  if (k >= n_ && !step.terminated) step.truncated = true;
+  return step;
+}
+
+void Loop::finish(int k) {
+  n_ = k;
+  last_row(k);
+}
+
+void Loop::observe(int k, double* out) const {
+  Eigen::Map<Vec9>{out} = row<9>(log_.q_estimated, k);
+  Eigen::Map<Vec9>{out + 9} = row<9>(log_.v_estimated, k);
+  Eigen::Map<Vec4>{out + 18} = row<4>(log_.q_p_desired, k);
+  Eigen::Map<Vec4>{out + 22} = rate_;
+  Eigen::Map<Vec4>{out + 26} = acceleration_;
+  if (task_ != nullptr) {
+    out[30] = log_.force_measured[k];
+    out[31] = log_.force_desired[k];
+  }
+}
+
+double Loop::reward(int k, double force_max) const {
+  const double error = log_.effector_error[k] / 0.01;
+  const double effort = (row<8>(log_.rotor_forces_applied, k) / force_max).squaredNorm();
+  int clipped = 0;
+  for (int j = 0; j < 8; ++j) clipped += log_.saturated[8 * k + j] ? 1 : 0;
+  double reward = -(error * error) - 0.01 * effort - 0.1 * clipped;
+  if (task_ != nullptr) {
+    const double normal = row<3>(log_.contact_force, k).dot(task_->wall().n);
+    const double miss = normal - log_.force_desired[k];
+    reward -= miss * miss;
+  }
+  return reward;
 }
 
 void Loop::last_row(int k) {

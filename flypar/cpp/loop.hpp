@@ -46,6 +46,14 @@ struct LoopFailure {
   double value = 0.0;   // the effector error (m) or q21 (rad)
 };
 
+// What an action held over several control periods gave (flypar.envs.FlyparEnv.step).
+struct ActionStep {
+  int k = 0;                // the last tick ticked: the observation's
+  double reward = 0.0;      // summed over the periods run
+  bool terminated = false;  // the run failed (failure() says why)
+  bool truncated = false;   // the run's end
+};
+
 class Loop {
  public:
   // `task`: the push's (or null); it must outlive the loop.
@@ -54,6 +62,18 @@ class Loop {
   // Runs ticks [begin, end) (each: measure, estimate, control, log, advance the plant);
   // returns the first tick not run (end, or the tick after a failure).
   int run(int begin, int end);
+  // FlyparEnv.reset: tick 0 alone (measure, estimate, control, log); false on a failure.
+  bool start() { return tick(0); }
+  // FlyparEnv.step: from tick k (ticked), for up to `count` periods: the action replaces
+  // the cascade's command of the tick (`residual`: is added to it), the plant advances,
+  // the next period is ticked. `force_max` (N) scales the reward's effort term.
+  ActionStep act(int k, int count, const Vec8& action, bool residual, double force_max);
+  // Ends the run at tick k (ticked): its last row, as SimulationLoop.last_row.
+  void finish(int k);
+  // FlyparEnv._observation of the last tick ticked, k: 30 values (32 for the push).
+  void observe(int k, double* out) const;
+  // FlyparEnv._reward of period k (its row of the log complete).
+  double reward(int k, double force_max) const;
   const LoopFailure& failure() const { return failure_; }
   int last_tick() const { return n_; }  // the run's last tick (the push ends it early)
 
@@ -75,6 +95,7 @@ class Loop {
   Vec9 predicted_ = Vec9::Zero();
   bool has_predicted_ = false;
   ControlOutput out_;
+  Vec4 rate_ = Vec4::Zero(), acceleration_ = Vec4::Zero();  // the last tick's q̇_p^d, q̈_p^d
   LoopFailure failure_;
 };
 
