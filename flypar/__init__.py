@@ -93,3 +93,19 @@ __all__ = [
     "simulate",
     "square",
 ]
+
+
+def _register_environments() -> None:
+    """Register flypar's Gymnasium environments (:mod:`flypar.envs`) if Gymnasium is there.
+
+    Gymnasium 1.x reads no entry points: ``import flypar`` is what registers
+    ``flypar/Square-v0``, ``flypar/Stabilise-v0`` and ``flypar/Push-v0``.
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("gymnasium") is not None:
+        from . import envs  # noqa: F401  (registers them on import)
+
+
+_register_environments()
+del _register_environments

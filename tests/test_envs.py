@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -17,8 +20,8 @@ from flypar.envs import ENVIRONMENTS, FlyparEnv  # noqa: E402
 def test_gymnasiums_checker_passes(env_id):
     from gymnasium.utils.env_checker import check_env
 
-    env = gymnasium.make(env_id, duration=0.2)
-    check_env(env.unwrapped, skip_render_check=True)
+    env = gymnasium.make(env_id, duration=0.2, render_mode="rgb_array")
+    check_env(env.unwrapped)  # with its render check
     size = 32 if "Push" in env_id else 30
     assert env.observation_space.shape == (size,)
     assert env.action_space.shape == (8,)
@@ -33,11 +36,18 @@ def test_the_cascade_through_the_environment_is_simulate_bit_for_bit(scenario, s
     while not done:
         observation, reward, terminated, truncated, info = env.step(np.zeros(8))
         done, steps = terminated or truncated, steps + 1
+        if steps == 500:  # a snapshot on the way changes nothing, and later steps not it
+            snapshot = env.result()
+            assert "result" not in info and snapshot.t[-1] == pytest.approx(0.5)
+            first_rows = {name: getattr(snapshot, name).copy() for name in flypar.sim.LOG_COLUMNS}
     assert truncated and not terminated and steps == int(round(duration * 1000))
     reference = flypar.simulate(scenario, duration=duration, seed=seed)
     rollout = info["result"]
     for name in flypar.sim.LOG_COLUMNS:
         assert np.array_equal(getattr(rollout, name), getattr(reference, name)), name
+        assert np.array_equal(getattr(snapshot, name), first_rows[name]), name
+        # the snapshot is the run's first 0.5 s (its last row: what the plant would apply)
+        assert np.array_equal(getattr(snapshot, name)[:500], getattr(reference, name)[:500]), name
     # the observation is the estimate and the reference, never the plant's truth
     assert np.array_equal(observation[:9], reference.q_estimated[-1])
     assert not np.array_equal(observation[:9], reference.q[-1])
@@ -84,3 +94,85 @@ def test_bad_actions_and_options_are_refused():
         FlyparEnv("stabilise", hold=0)
     with pytest.raises(flypar.InputError, match="reset"):
         FlyparEnv("stabilise", seed=3)
+
+
+def test_an_episode_cut_by_time_limit_gives_its_result_through_unwrapped():
+    env = gymnasium.make("flypar/Stabilise-v0", duration=1.0, max_episode_steps=100)
+    env.reset(seed=3)
+    terminated = truncated = False
+    steps = 0
+    while not (terminated or truncated or steps > 1000):
+        _, _, terminated, truncated, info = env.step(np.zeros(8))
+        steps += 1
+    assert truncated and not terminated and steps == 100
+    assert "result" not in info  # TimeLimit's truncation, not the environment's
+    result = env.unwrapped.result()
+    assert len(result.t) == 101 and result.t[-1] == pytest.approx(0.1)
+    assert result.summary["duration_s"] == pytest.approx(0.1)
+    reference = flypar.simulate("stabilise", duration=1.0, seed=3)
+    for name in flypar.sim.LOG_COLUMNS:
+        assert np.array_equal(getattr(result, name), getattr(reference, name)[:101]), name
+    with pytest.raises(flypar.InputError, match="reset"):
+        FlyparEnv("stabilise", duration=0.1).result()
+
+
+def _tool_pixel(env, frame):
+    """Centre (column, row) of the frame's tool marker (tab:orange) and where it should be."""
+    orange = np.array([255, 127, 14])
+    rows, columns = np.nonzero(np.abs(frame.astype(int) - orange).max(axis=2) < 30)
+    assert rows.size > 10
+    q9 = env._run.plant.paper_state()[0]
+    x, y = env._axes.transData.transform((q9[1], q9[2]))
+    return np.array([columns.mean(), rows.mean()]), np.array([x, frame.shape[0] - y])
+
+
+def test_rgb_array_frames_show_the_robot_where_it_is():
+    assert FlyparEnv.metadata["render_modes"] == ["rgb_array"]
+    quiet = gymnasium.make("flypar/Stabilise-v0", render_mode=None, duration=0.1)
+    quiet.reset(seed=0)
+    assert quiet.render() is None
+    env = FlyparEnv("stabilise", action="rotor_forces", hold=50, render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (*flypar.envs.FRAME_SIZE, 3) and first.dtype == np.uint8
+    seen, expected = _tool_pixel(env, first)
+    assert np.abs(seen - expected).max() < 2.0  # pixels
+    for _ in range(4):  # 0.2 s with the rotors off: the robot falls by about g t²/2
+        env.step(np.zeros(8))
+    fallen = env.render()
+    assert env._run.plant.paper_state()[0][2] == pytest.approx(1.5 - 0.5 * 9.81 * 0.2**2, abs=2e-3)
+    moved, expected = _tool_pixel(env, fallen)
+    assert np.abs(moved - expected).max() < 2.0
+    assert moved[1] - seen[1] > 30.0  # 0.196 m down: 36 pixels
+    assert np.count_nonzero(np.any(fallen != first, axis=2)) > 500
+
+
+def test_unknown_options_and_render_modes_are_refused_by_name():
+    with pytest.raises(flypar.InputError, match=r"option 'durtion'.*did you mean 'duration'"):
+        gymnasium.make("flypar/Square-v0", durtion=1.0)
+    with pytest.raises(flypar.InputError, match=r"'stepwise'.*render_mode.*noise, duration"):
+        FlyparEnv("square", stepwise=False)
+    with pytest.raises(flypar.InputError, match="render_mode must be None or one of"):
+        FlyparEnv("square", render_mode="rgb")
+    assert "duration" in flypar.envs.SIMULATE_OPTIONS and "seed" not in flypar.envs.SIMULATE_OPTIONS
+
+
+@pytest.mark.parametrize(
+    "code",
+    [
+        "import gymnasium, flypar; env = gymnasium.make('flypar/Square-v0', duration=0.01)",
+        "import flypar, gymnasium; env = gymnasium.make('flypar/Push-v0')",
+        "import gymnasium; env = gymnasium.make('flypar.envs:flypar/Stabilise-v0', duration=0.01)",
+    ],
+)
+def test_the_environments_are_registered_as_the_docs_say(code):
+    """In a fresh interpreter: ``import flypar`` registers them (Gymnasium 1.x reads no
+    entry point), or the ``module:id`` form of Gymnasium's make imports flypar.envs."""
+    done = subprocess.run(
+        [sys.executable, "-c", code + "; print(env.unwrapped.scenario)"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] in ("square", "push", "stabilise")
