@@ -11,7 +11,8 @@ STAMP   = $(VENV)/.installed
 # the build tools go in first, then the package and its compiled module (~3 min on 2 cores).
 BUILD_REQUIRES = scikit-build-core nanobind 'pin>=4.1,<4.2' cmeel-eigen cmeel-urdfdom-headers \
 	'cmake>=3.18' ninja
-KERNEL_SOURCES = $(wildcard flypar/cpp/*.cpp flypar/cpp/*.hpp flypar/cpp/CMakeLists.txt)
+KERNEL_SOURCES = $(wildcard flypar/cpp/*.cpp flypar/cpp/*.hpp flypar/cpp/*/*.cpp flypar/cpp/*/*.hpp \
+	flypar/cpp/CMakeLists.txt)
 
 $(STAMP): pyproject.toml $(KERNEL_SOURCES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)

@@ -18,11 +18,11 @@ import numpy as np
 import pinocchio as pin
 
 import flypar
-from flypar.control import CascadeController
-from flypar.dynamics import tick_terms
+from flypar.control.cascade import CascadeController
+from flypar.control.estimator import StateEstimator
 from flypar.engine import CompiledController, CompiledEstimator, compiled_robot, kernel
-from flypar.estimator import StateEstimator
-from flypar.sensors import SensorSettings
+from flypar.robot.dynamics import tick_terms
+from flypar.world.sensors import SensorSettings
 
 try:
     from common import stats_us, table, time_calls, write

@@ -22,8 +22,8 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 import flypar.sim
-from flypar.control import CascadeController
-from flypar.robustness import CASES, run_case
+from flypar.control.cascade import CascadeController
+from flypar.studies.robustness import CASES, run_case
 
 try:
     from common import write
@@ -50,11 +50,11 @@ class IntegralCascade(CascadeController):
 def _run(job):
     name, design = job
     if design == "integral":
-        flypar.sim.CascadeController = IntegralCascade
+        flypar.sim.scenarios.CascadeController = IntegralCascade
         try:
             row = run_case(name, disturbance_observer=False, engine="python")  # a Python variant
         finally:
-            flypar.sim.CascadeController = CascadeController
+            flypar.sim.scenarios.CascadeController = CascadeController
     else:
         row = run_case(name, disturbance_observer=(design == "estimation"))
     row.pop("summary")

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import flypar
-from flypar.plant import SCHEMES
+from flypar.world.plant import SCHEMES
 
 Q9 = np.array([0.1, -0.2, 1.5, 0.3, -0.2, 0.9, 1.2, 0.4, -0.3])
 V9 = np.array([0.5, -0.3, 2.0, 0.4, -0.5, 1.5, -2.0, 3.0, -2.5])

@@ -10,18 +10,17 @@ a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
 15
 """
 
-from .capability import force_capability
-from .contact import Wall
-from .control import (
+from .control.cascade import (
     CascadeController,
     ContactReference,
     ControllerSettings,
     Gains,
     InteractionSettings,
 )
-from .disturbances import Disturbances
+from .control.estimator import EstimatorSettings
+from .control.interaction import PushPlan, push_wall
+from .control.trajectory import Trajectory, hold, square
 from .engine import CompiledController, CompiledEstimator, CompiledPlant
-from .equilibrium import HoverEquilibrium, hover_equilibrium
 from .errors import (
     DivergenceError,
     EngineError,
@@ -36,14 +35,15 @@ from .errors import (
     SingularityError,
     TrajectoryError,
 )
-from .estimator import EstimatorSettings
-from .interaction import PushPlan, push_wall
-from .model import COORDINATES, Q_P, Robot, default_configuration, load_robot
-from .params import RobotParams
-from .plant import Plant
-from .sensors import SensorSettings
+from .robot.capability import force_capability
+from .robot.equilibrium import HoverEquilibrium, hover_equilibrium
+from .robot.model import COORDINATES, Q_P, Robot, default_configuration, load_robot
+from .robot.params import RobotParams
 from .sim import Result, SimulationLoop, SimulationOptions, build_loop, simulate
-from .trajectory import Trajectory, hold, square
+from .world.contact import Wall
+from .world.disturbances import Disturbances
+from .world.plant import Plant
+from .world.sensors import SensorSettings
 
 __version__ = "0.3.0"
 

@@ -31,14 +31,14 @@ def _add_params(parser: argparse.ArgumentParser) -> None:
 
 
 def _load_params(args: argparse.Namespace):
-    from .params import RobotParams
+    from .robot.params import RobotParams
 
     return RobotParams() if args.params is None else RobotParams.load(args.params)
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
-    from .params import RobotParams
-    from .urdf import DEFAULT_URDF, write_urdf
+    from .robot.params import RobotParams
+    from .robot.urdf import DEFAULT_URDF, write_urdf
 
     params = _load_params(args)
     if args.out is None and params != RobotParams():
@@ -67,8 +67,8 @@ def _cmd_gains(args: argparse.Namespace) -> int:
 
 def _cmd_model(args: argparse.Namespace) -> int:
     from .engine import engine_status
-    from .model import default_configuration, load_robot
-    from .plots import pose_figure
+    from .robot.model import default_configuration, load_robot
+    from .viz.plots import pose_figure
 
     robot = load_robot(_load_params(args))
     print(robot.summary())
@@ -106,7 +106,7 @@ _count = _bounded(int, 1, True, "at least 1")
 
 def _noise(text: str) -> float:
     """An argparse type: a measurement noise half-width (m or rad), as :func:`check_noise`."""
-    from .sim import NOISE_MAX, check_noise
+    from .sim.options import NOISE_MAX, check_noise
 
     value = _non_negative(text)
     try:
@@ -128,7 +128,7 @@ def _gain(text: str) -> tuple[str, float]:
 def _load_gains(args: argparse.Namespace):
     from dataclasses import asdict
 
-    from .control import Gains
+    from .control.cascade import Gains
 
     values = asdict(Gains.load(args.gains)) if getattr(args, "gains", None) else {}
     values |= dict(getattr(args, "gain", None) or [])
@@ -219,7 +219,7 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def _disturbances(args: argparse.Namespace):
-    from .disturbances import Disturbances
+    from .world.disturbances import Disturbances
 
     wind = args.wind or (0.0, 0.5)
     return Disturbances(
@@ -235,7 +235,7 @@ def _disturbances(args: argparse.Namespace):
 
 
 def _plant_params(args: argparse.Namespace):
-    from .params import RobotParams
+    from .robot.params import RobotParams
 
     return None if args.plant_params is None else RobotParams.load(args.plant_params)
 
@@ -247,8 +247,8 @@ def _progress(args: argparse.Namespace) -> bool:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .errors import DivergenceError
-    from .output import prepare_folder
     from .sim import simulate, summary_table
+    from .sim.output import prepare_folder
 
     scenario = {"stabilize": "stabilise"}.get(args.command, args.command)
     params, gains = _load_params(args), _load_gains(args)
@@ -302,7 +302,7 @@ def _serve(run) -> None:
     """Serve ``run``'s animation on a live Meshcat server until Ctrl-C."""
     import time
 
-    from .replay import serve
+    from .viz.replay import serve
 
     viewer = serve(run)
     print(f"serving the run's animation at {viewer.url()} (Ctrl-C to stop)", flush=True)
@@ -314,7 +314,7 @@ def _serve(run) -> None:
 
 
 def _cmd_mjcf(args: argparse.Namespace) -> int:
-    from .mjcf import write_mjcf
+    from .robot.mjcf import write_mjcf
 
     path = write_mjcf(args.out, _load_params(args), meshes=not args.boxes)
     print(f"wrote {path}: load it with mujoco.MjModel.from_xml_path({str(path)!r})")
@@ -322,7 +322,7 @@ def _cmd_mjcf(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .replay import load_run, write_replay
+    from .viz.replay import load_run, write_replay
 
     run = load_run(args.folder, _load_params(args) if args.params else None)
     out = Path(args.out) if args.out else Path(args.folder) / "replay.html"
@@ -335,8 +335,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _push_options(args: argparse.Namespace) -> dict:
     """simulate()'s push options from the push command's flags."""
-    from .interaction import push_wall
-    from .sensors import SensorSettings
+    from .control.interaction import push_wall
+    from .world.sensors import SensorSettings
 
     wall = push_wall(
         stiffness=args.wall_stiffness, damping=args.wall_damping, friction=args.friction
@@ -496,10 +496,10 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
 
 
 def _angle(singular_band: bool = False):
-    """An argparse type: an angle in degrees, as :func:`flypar.capability.check_angle_deg`."""
+    """An argparse type: an angle in degrees, as :func:`flypar.robot.capability.check_angle_deg`."""
 
     def parse(text: str) -> float:
-        from .capability import check_angle_deg
+        from .robot.capability import check_angle_deg
 
         try:
             value = float(text)
@@ -516,9 +516,9 @@ def _angle(singular_band: bool = False):
 def _cmd_capability(args: argparse.Namespace) -> int:
     import math
 
-    from .capability import DIRECTIONS, capability_figure, force_capability
     from .errors import ParameterError
-    from .model import load_robot
+    from .robot.capability import DIRECTIONS, capability_figure, force_capability
+    from .robot.model import load_robot
 
     robot = load_robot(_load_params(args))
     q_p = [0.0, 1.5, math.radians(args.phi), math.radians(args.q21)]
@@ -544,7 +544,7 @@ def _cmd_capability(args: argparse.Namespace) -> int:
 
 
 def _formats(text: str) -> tuple[str, ...]:
-    from .output import parse_formats
+    from .sim.output import parse_formats
 
     try:
         return parse_formats(text)
@@ -562,8 +562,8 @@ def _noise_list(text: str) -> list[float]:
 
 
 def _mismatch(text: str) -> float:
-    """An argparse type: a mismatch fraction, as :func:`flypar.sweep.check_mismatch`."""
-    from .sweep import MISMATCH_MAX, check_mismatch
+    """An argparse type: a mismatch fraction, as :func:`flypar.studies.sweep.check_mismatch`."""
+    from .studies.sweep import MISMATCH_MAX, check_mismatch
 
     value = _non_negative(text)
     try:
@@ -575,7 +575,7 @@ def _mismatch(text: str) -> float:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import markdown, sweep
+    from .studies.sweep import markdown, sweep
 
     result = sweep(
         args.noise if args.noise is not None else ([1e-3] if args.mismatch else [1e-3, 3e-3, 1e-2]),

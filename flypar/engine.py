@@ -3,8 +3,8 @@
 flypar has two engines that compute the same closed loop:
 
 ``"python"``
-    The readable reference: :mod:`flypar.dynamics`, :mod:`flypar.control`,
-    :mod:`flypar.estimator`, :mod:`flypar.plant` and the loop of :mod:`flypar.sim`.
+    The readable reference: :mod:`flypar.robot.dynamics`, :mod:`flypar.control`,
+    :mod:`flypar.control.estimator`, :mod:`flypar.world.plant` and the loop of :mod:`flypar.sim`.
 ``"compiled"`` (the default)
     ``flypar._kernel``, built from ``flypar/cpp`` (one C++ file per Python module it
     mirrors) against the Pinocchio of the installed ``pin`` wheel. The tests hold it
@@ -13,11 +13,11 @@ flypar has two engines that compute the same closed loop:
 
 This module is the boundary. Its classes have the methods of the reference classes
 (:class:`CompiledController` those of :class:`~flypar.control.CascadeController`,
-:class:`CompiledEstimator` those of :class:`~flypar.estimator.StateEstimator`,
-:class:`CompiledPlant` those of :class:`~flypar.plant.Plant`) and check every input
+:class:`CompiledEstimator` those of :class:`~flypar.control.estimator.StateEstimator`,
+:class:`CompiledPlant` those of :class:`~flypar.world.plant.Plant`) and check every input
 in Python, once, with the named errors of :mod:`flypar.errors`, before the kernel
 sees it. The kernel's model is built from the same URDF text as the Python model
-(:func:`flypar.urdf.urdf_string` of the robot's parameters, or the robot's URDF file).
+(:func:`flypar.robot.urdf.urdf_string` of the robot's parameters, or the robot's URDF file).
 
 Examples
 --------
@@ -38,19 +38,19 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .allocation import Mixer, Saturation
-from .contact import check_walls
-from .control import ContactReference, ControllerSettings, ControlOutput, pd_gains
-from .disturbances import RotorLag
-from .dynamics import total_mass
+from .control.cascade import ContactReference, ControllerSettings, ControlOutput, pd_gains
+from .control.estimator import EstimatorSettings, StateEstimator
+from .control.filters import butterworth_sections
 from .errors import EngineError, InputError, SimulationError
-from .estimator import EstimatorSettings, StateEstimator
-from .filters import butterworth_sections
-from .model import Robot
-from .plant import DEFAULT_SUBSTEPS, PaperState, PlantSettings, _default_q9
-from .sensors import SensorSettings
-from .urdf import urdf_string
+from .robot.allocation import Mixer, Saturation
+from .robot.dynamics import total_mass
+from .robot.model import Robot
+from .robot.urdf import urdf_string
 from .validation import as_vector
+from .world.contact import check_walls
+from .world.disturbances import RotorLag
+from .world.plant import DEFAULT_SUBSTEPS, PaperState, PlantSettings, _default_q9
+from .world.sensors import SensorSettings
 
 #: The engines of :func:`flypar.simulate`: the compiled one (the default) and the reference.
 ENGINES = ("compiled", "python")
@@ -270,7 +270,7 @@ def _contact(contact: ContactReference, module):
 
 
 class CompiledEstimator:
-    """:class:`~flypar.estimator.StateEstimator` in the kernel: the same :meth:`update`.
+    """:class:`~flypar.control.estimator.StateEstimator` in the kernel: the same :meth:`update`.
 
     The gains are the reference's (computed once in Python); the kernel fuses the
     measurements.
@@ -327,7 +327,7 @@ class CompiledEstimator:
 
 
 class _LagState:
-    """The compiled plant's rotor lag, as :class:`~flypar.disturbances.RotorLag` shows it."""
+    """The compiled plant's rotor lag, as :class:`~flypar.world.disturbances.RotorLag` shows it."""
 
     def __init__(self, plant: CompiledPlant, time_constant: float) -> None:
         self._plant, self.time_constant = plant, time_constant
@@ -339,9 +339,9 @@ class _LagState:
 
 
 class CompiledPlant(PaperState):
-    """:class:`~flypar.plant.Plant` in the kernel: the same constructor and methods.
+    """:class:`~flypar.world.plant.Plant` in the kernel: the same constructor and methods.
 
-    Parameters are those of :class:`~flypar.plant.Plant`.
+    Parameters are those of :class:`~flypar.world.plant.Plant`.
     """
 
     def __init__(
@@ -445,7 +445,7 @@ class CompiledPlant(PaperState):
         wrenches: ArrayLike | None = None,
         external_forces: ArrayLike | None = None,
     ) -> Saturation | None:
-        """Advance one control period, as :meth:`Plant.step <flypar.plant.Plant.step>`."""
+        """Advance one control period, as :meth:`Plant.step <flypar.world.plant.Plant.step>`."""
         if (rotor_forces is None) == (wrenches is None):
             raise InputError("give either rotor_forces (8,) or wrenches (2, 6), not both or none")
         external = None if external_forces is None else _external(external_forces)

@@ -43,7 +43,7 @@ import time
 import numpy as np
 
 from .errors import DivergenceError, InputError
-from .sim import Result, _prepare, simulate
+from .sim import Result, build_loop, simulate
 
 try:
     import gymnasium
@@ -141,7 +141,7 @@ class FlyparEnv(gymnasium.Env):
         self.metadata = {**type(self).metadata, "render_fps": 1000.0 / hold}
         self.simulate_options = simulate_options
         # checks the options once; the policy acts between the loop's tick and its advance
-        self._run = _prepare(scenario, seed=0, stepwise=True, **simulate_options)
+        self._run = build_loop(scenario, seed=0, stepwise=True, **simulate_options)
         p = self._run.robot.params
         self._limits = (p.rotor_force_min, p.rotor_force_max)
         if action == "residual":
@@ -161,7 +161,8 @@ class FlyparEnv(gymnasium.Env):
         super().reset(seed=seed)
         if seed is None:
             seed = int(self.np_random.integers(0, 2**31 - 1))
-        self._run = _prepare(self.scenario, seed=int(seed), stepwise=True, **self.simulate_options)
+        options = self.simulate_options
+        self._run = build_loop(self.scenario, seed=int(seed), stepwise=True, **options)
         self._k = 0
         self._started = time.perf_counter()
         self._begun, self._failure = True, None
@@ -256,7 +257,7 @@ class FlyparEnv(gymnasium.Env):
             return None
         if not self._begun:
             raise InputError("the environment has no episode yet: call reset() first")
-        from .plots import draw_chain
+        from .viz.plots import draw_chain
 
         run = self._run
         if self._canvas is None or self._canvas_run is not run:
@@ -284,7 +285,7 @@ class FlyparEnv(gymnasium.Env):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from .plots import draw_wall
+        from .viz.plots import draw_wall
 
         run = self._run
         height, width = FRAME_SIZE

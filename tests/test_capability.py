@@ -7,9 +7,9 @@ import re
 import pytest
 
 import flypar
-from flypar.capability import _map_axis, capability_figure, check_angle_deg
 from flypar.cli import main
-from flypar.contact import Wall
+from flypar.robot.capability import _map_axis, capability_figure, check_angle_deg
+from flypar.world.contact import Wall
 
 
 @pytest.mark.parametrize(

@@ -7,11 +7,11 @@ import pytest
 
 import flypar
 from flypar import InputError, ParameterError, hover_equilibrium
-from flypar.control import CascadeController, ControllerSettings, Gains, pd_gains
-from flypar.estimator import StateEstimator, steady_state_gain
-from flypar.filters import FilteredDerivative, LowPass, butterworth_sections
-from flypar.sensors import Sensors, SensorSettings
-from flypar.trajectory import SQUARE_CORNERS_DEG, smooth_step, square
+from flypar.control.cascade import CascadeController, ControllerSettings, Gains, pd_gains
+from flypar.control.estimator import StateEstimator, steady_state_gain
+from flypar.control.filters import FilteredDerivative, LowPass, butterworth_sections
+from flypar.control.trajectory import SQUARE_CORNERS_DEG, smooth_step, square
+from flypar.world.sensors import Sensors, SensorSettings
 
 START = flypar.default_configuration()
 Q_P0 = START[[1, 2, 5, 6]]

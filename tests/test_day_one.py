@@ -25,8 +25,8 @@ from flypar import (
     TrajectoryError,
 )
 from flypar.cli import _join_negative_values, main
-from flypar.sweep import sweep
-from flypar.urdf import DEFAULT_URDF, urdf_string
+from flypar.robot.urdf import DEFAULT_URDF, urdf_string
+from flypar.studies.sweep import sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 START_Q_P = flypar.default_configuration()[list(flypar.Q_P)]
@@ -46,7 +46,7 @@ def no_simulation(monkeypatch):
         def __init__(self, *args, **kwargs):
             raise AssertionError("the run started: the refusal came too late")
 
-    monkeypatch.setattr(flypar.sim, "Plant", NoPlant)
+    monkeypatch.setattr(flypar.sim.scenarios, "Plant", NoPlant)
 
 
 def _link_length(robot: flypar.Robot) -> float:
@@ -68,9 +68,9 @@ def test_a_rewritten_packaged_urdf_cannot_change_the_default_robot(tmp_path, mon
     # even if the packaged file held another robot, load_robot() builds the defaults' model
     corrupted = tmp_path / "flying_parallel_robot.urdf"
     corrupted.write_text(urdf_string(RobotParams(link_length=0.1)))
-    import flypar.urdf
+    import flypar.robot.urdf
 
-    monkeypatch.setattr(flypar.urdf, "DEFAULT_URDF", corrupted)
+    monkeypatch.setattr(flypar.robot.urdf, "DEFAULT_URDF", corrupted)
     robot = flypar.load_robot()
     assert _link_length(robot) == pytest.approx(0.6, abs=1e-12)
     assert robot.params.link_length == 0.6
@@ -178,10 +178,10 @@ def test_rotors_that_cannot_lift_the_robot_are_refused(tmp_path, no_simulation):
 def test_the_hover_check_agrees_with_the_equilibrium(robot_d):
     forces = flypar.hover_equilibrium(robot_d, START_Q_P).rotor_forces
     just_enough = RobotParams(rotor_force_max=float(forces.max()) + 1e-6)
-    flypar.checks.check_flyable(flypar.load_robot(just_enough), START_Q_P[None, :])
+    flypar.sim.checks.check_flyable(flypar.load_robot(just_enough), START_Q_P[None, :])
     too_little = RobotParams(rotor_force_max=float(forces.max()) - 1e-3)
     with pytest.raises(ParameterError):
-        flypar.checks.check_flyable(flypar.load_robot(too_little), START_Q_P[None, :])
+        flypar.sim.checks.check_flyable(flypar.load_robot(too_little), START_Q_P[None, :])
 
 
 def test_flags_that_do_not_apply_are_refused(capsys):
@@ -360,7 +360,7 @@ def test_figures_in_every_format_and_dpi(tmp_path, robot_d):
 
 
 def test_fig7_magnifies_the_error_and_fig8_names_it(robot_d):
-    from flypar.plots import OBTAINED, figure_error_vs_rate, figure_path
+    from flypar.viz.plots import OBTAINED, figure_error_vs_rate, figure_path
 
     result = flypar.simulate("square", duration=4.0, robot=robot_d)
     fig = figure_path(result, robot_d)
@@ -379,7 +379,7 @@ def test_fig7_magnifies_the_error_and_fig8_names_it(robot_d):
 
 
 def test_sweep_figure_marks_a_noise_level_without_success():
-    from flypar.sweep import aggregate, markdown, sweep_figure
+    from flypar.studies.sweep import aggregate, markdown, sweep_figure
 
     runs = [
         {"noise": 1e-3, "seed": 0, "status": "ok", "effector_rms_mm": 0.5,

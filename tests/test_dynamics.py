@@ -10,7 +10,7 @@ from open_tree import build_open_tree, open_tree_dynamics
 from planar_lagrangian import planar_model
 
 from flypar import SingularityError
-from flypar import dynamics as dyn
+from flypar.robot import dynamics as dyn
 
 PLANAR = [1, 2, 5, 6, 7, 8]  # y, z, φ, q21, φ1, φ2 in q9
 Q_P = [1, 2, 5, 6]

@@ -16,13 +16,13 @@ from conftest import random_q9
 
 import flypar
 from flypar import engine
-from flypar.control import CascadeController, ContactReference, ControllerSettings
-from flypar.dynamics import tick_terms
+from flypar.control.cascade import CascadeController, ContactReference, ControllerSettings
+from flypar.control.estimator import StateEstimator
 from flypar.engine import CompiledController, CompiledEstimator, CompiledPlant
 from flypar.errors import EngineError, InputError
-from flypar.estimator import StateEstimator
-from flypar.plant import Plant
-from flypar.sensors import SensorSettings
+from flypar.robot.dynamics import tick_terms
+from flypar.world.plant import Plant
+from flypar.world.sensors import SensorSettings
 
 pytestmark = pytest.mark.skipif(not engine.available(), reason="the compiled engine is not built")
 
@@ -278,7 +278,7 @@ def test_the_push_equals_the_reference(options):
         options
     )
     if "sensors" in options:  # without a sensor the slide works on a smooth wall
-        options["environment"] = [flypar.interaction.push_wall(friction=0.05)]
+        options["environment"] = [flypar.control.interaction.push_wall(friction=0.05)]
     compiled = flypar.simulate("push", engine="compiled", **options)
     reference = flypar.simulate("push", engine="python", **options)
     assert len(compiled.t) == len(reference.t)
@@ -293,7 +293,7 @@ def test_the_push_equals_the_reference(options):
 
 def test_a_push_that_finds_no_wall_stops_as_in_the_reference():
     """A pad too soft to push back 0.1 N within the approach: "no contact", on both engines."""
-    wall = flypar.interaction.push_wall(stiffness=0.5)
+    wall = flypar.control.interaction.push_wall(stiffness=0.5)
     errors = []
     for name in ("compiled", "python"):
         with pytest.raises(flypar.DivergenceError) as caught:

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import flypar
-from flypar.capability import force_capability
 from flypar.cli import main
-from flypar.contact import FRICTION_VELOCITY, Wall, robot_clearance
-from flypar.interaction import PushPlan, push_wall
+from flypar.control.interaction import PushPlan, push_wall
+from flypar.robot.capability import force_capability
+from flypar.world.contact import FRICTION_VELOCITY, Wall, robot_clearance
 
 BEFORE = Path(__file__).resolve().parent / "data" / "runs_before_contact.npz"
 N_OUT = np.array([0.0, -1.0, 0.0])  # the push wall's normal
@@ -448,7 +448,7 @@ def test_a_slide_that_would_leave_the_face_is_refused(top):
     assert "to 1.7 m" in str(info.value)
     shorter = PushPlan(slide=round(top - 1.5 - 0.0101, 4))  # what the message proposes
     start_q_p = flypar.default_configuration()[list(flypar.Q_P)]
-    task = flypar.interaction.PushTask(shorter, wall, start_q_p)
+    task = flypar.control.interaction.PushTask(shorter, wall, start_q_p)
     assert task.contact_point[2] == pytest.approx(1.5)
 
 

@@ -10,7 +10,7 @@ import pytest
 from conftest import hand_poses, random_q9
 
 from flypar import SingularityError
-from flypar.kinematics import SINGULARITY_THRESHOLD, planar_projection
+from flypar.robot.kinematics import SINGULARITY_THRESHOLD, planar_projection
 
 L, D = 0.6, 0.2
 

@@ -10,7 +10,7 @@ from flypar.cli import main
 
 mujoco = pytest.importorskip("mujoco")
 
-from flypar.mjcf import (  # noqa: E402
+from flypar.robot.mjcf import (  # noqa: E402
     ACTUATORS,
     HOME_KEY,
     home,
@@ -20,7 +20,7 @@ from flypar.mjcf import (  # noqa: E402
     qvel_to_v9,
     v9_to_qvel,
 )
-from flypar.mujoco_plant import MujocoPlant  # noqa: E402
+from flypar.world.mujoco_plant import MujocoPlant  # noqa: E402
 
 
 def test_the_mjcf_model_is_the_robot(robot):
@@ -123,7 +123,7 @@ def test_the_mjcf_command_and_bad_plants(tmp_path, capsys):
 
 
 def test_the_push_on_mujoco_presses_as_on_flypars_plant():
-    from flypar.interaction import PushPlan
+    from flypar.control.interaction import PushPlan
 
     short = PushPlan(slide=0.1, slide_time=2.0, hold_time=0.5, tail=0.2)
     ours = flypar.simulate("push", push=short).summary

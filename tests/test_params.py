@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from flypar import ParameterError, ResourceError, RobotParams
-from flypar import params as params_module
+from flypar.robot import params as params_module
 
 
 def test_defaults_are_the_documented_ones():

@@ -10,13 +10,13 @@ from open_tree import build_open_tree
 
 import flypar
 from flypar import InputError, Plant, hover_equilibrium
-from flypar.allocation import (
+from flypar.robot.allocation import (
     clip_rotor_forces,
     mixer_matrix,
     rotor_forces_to_wrenches,
     wrenches_to_rotor_forces,
 )
-from flypar.dynamics import evaluate_state
+from flypar.robot.dynamics import evaluate_state
 
 Q_P_DEFAULT = flypar.default_configuration()[[1, 2, 5, 6]]
 

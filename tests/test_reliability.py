@@ -10,13 +10,13 @@ import pytest
 
 import flypar
 from flypar import InputError, ParameterError, RobotParams
-from flypar import dynamics as dyn
-from flypar.allocation import rotor_forces_to_wrenches, wrenches_to_rotor_forces
 from flypar.cli import main
-from flypar.control import CascadeController, Gains
+from flypar.control.cascade import CascadeController, Gains
+from flypar.control.trajectory import Trajectory
 from flypar.errors import DivergenceError, TrajectoryError
-from flypar.sweep import sweep
-from flypar.trajectory import Trajectory
+from flypar.robot import dynamics as dyn
+from flypar.robot.allocation import rotor_forces_to_wrenches, wrenches_to_rotor_forces
+from flypar.studies.sweep import sweep
 
 START = flypar.default_configuration()
 
@@ -262,7 +262,7 @@ def test_small_sweep_on_a_loopback_dask_cluster(tmp_path):
 
 
 def test_an_interrupted_sweep_keeps_what_it_finished(tmp_path, monkeypatch):
-    import flypar.sweep as sweep_module
+    import flypar.studies.sweep as sweep_module
 
     real = sweep_module.as_completed
 
@@ -292,7 +292,7 @@ def test_robot_params_round_trip_through_a_sweep(tmp_path):
 
 
 def test_a_nan_in_the_plant_stops_the_run_with_the_log_up_to_it(robot_r, monkeypatch):
-    from flypar.plant import Plant
+    from flypar.world.plant import Plant
 
     real_advance = Plant._advance
     calls = {"n": 0}

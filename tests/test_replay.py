@@ -11,7 +11,7 @@ import pytest
 
 import flypar
 from flypar.cli import main
-from flypar.replay import FPS, html_page, load_run, record, write_replay
+from flypar.viz.replay import FPS, html_page, load_run, record, write_replay
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

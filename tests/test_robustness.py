@@ -16,16 +16,16 @@ import pytest
 
 import flypar
 from flypar.cli import main
-from flypar.disturbances import RotorLag, Wind
-from flypar.dynamics import mass_matrix
-from flypar.errors import DivergenceError, ParameterError
-from flypar.estimator import (
+from flypar.control.estimator import (
     steady_state_gain,
     steady_state_gain_with_disturbance,
 )
-from flypar.robustness import CASES, recovery_time, run_case
-from flypar.sim import _Loop
-from flypar.sweep import mismatched_params, read_runs, sweep
+from flypar.errors import DivergenceError, ParameterError
+from flypar.robot.dynamics import mass_matrix
+from flypar.sim.loop import _Loop
+from flypar.studies.robustness import CASES, recovery_time, run_case
+from flypar.studies.sweep import mismatched_params, read_runs, sweep
+from flypar.world.disturbances import RotorLag, Wind
 
 REFERENCE = Path(__file__).resolve().parent / "data" / "reference_runs.npz"
 

@@ -10,7 +10,7 @@ import pytest
 
 import flypar
 from flypar.cli import main
-from flypar.sweep import aggregate, markdown, mismatched_params, read_runs, run_one, sweep
+from flypar.studies.sweep import aggregate, markdown, mismatched_params, read_runs, run_one, sweep
 
 
 def _help(capsys, command: str) -> str:

@@ -9,9 +9,9 @@ import yourdfpy
 
 from flypar import RobotParams, load_robot
 from flypar.cli import main
-from flypar.model import load_visual_model
-from flypar.params import example_robot_data_share
-from flypar.urdf import CUT_FRAMES, DEFAULT_URDF, urdf_string
+from flypar.robot.model import load_visual_model
+from flypar.robot.params import example_robot_data_share
+from flypar.robot.urdf import CUT_FRAMES, DEFAULT_URDF, urdf_string
 
 LINKS = {"world", "link1", "tool", "drone1", "drone1_com", "link2", "link2_cut"}
 LINKS |= {"drone2", "drone2_com", "link2_tip"}

@@ -13,7 +13,7 @@ def test_meshcat_loads_the_model(robot):
         viewer = meshcat.Visualizer(zmq_url=None)
     except Exception as exc:  # pragma: no cover - depends on the machine
         pytest.skip(f"no Meshcat server could start on loopback: {exc}")
-    from flypar.viz import meshcat_visualizer, show_pose
+    from flypar.viz.meshcat import meshcat_visualizer, show_pose
 
     vis = meshcat_visualizer(robot, viewer=viewer)
     assert "127.0.0.1" in viewer.url()

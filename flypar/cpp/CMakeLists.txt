@@ -44,13 +44,15 @@ find_package(nanobind CONFIG REQUIRED)
 nanobind_add_module(
   _kernel NOMINSIZE
   bindings.cpp
-  model.cpp
-  dynamics.cpp
-  control.cpp
-  interaction.cpp
-  plant.cpp
-  loop.cpp
+  robot/model.cpp
+  robot/dynamics.cpp
+  control/cascade.cpp
+  control/interaction.cpp
+  world/plant.cpp
+  sim/loop.cpp
   timing.cpp)
+# Sources include each other by their path from here (robot/model.hpp, sim/loop.hpp, ...).
+target_include_directories(_kernel PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(_kernel PRIVATE pinocchio::pinocchio)
 target_compile_definitions(_kernel PRIVATE FLYPAR_PINOCCHIO_VERSION="${pinocchio_VERSION}")
 # The module finds Pinocchio's shared libraries where the `pin` wheel installed them.

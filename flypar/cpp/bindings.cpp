@@ -14,7 +14,7 @@
 #include <stdexcept>
 #include <utility>
 
-#include "loop.hpp"
+#include "sim/loop.hpp"
 #include "timing.hpp"
 
 namespace nb = nanobind;

@@ -4,8 +4,8 @@
 
 #include <vector>
 
-#include "control.hpp"
-#include "plant.hpp"
+#include "control/cascade.hpp"
+#include "world/plant.hpp"
 
 namespace flypar {
 

@@ -1,0 +1,454 @@
+"""The paper's cascaded feedback-linearisation controller (§4, eq. 19–29).
+
+One tick, at the measured state (q9, v9):
+
+1. Passive-chain loop (slow, eq. 21–22, 25): the PD law ``u_p`` on q_p, the
+   planar forces ``f_u = M_t u_p + c_t`` the drones must apply at their joints
+   (eq. 11, with ``M_t, c_t`` from Pinocchio), the thrusts
+   ``f_iz = −sin φi f_uiy + cos φi f_uiz`` (eq. 22) and the drone rolls that
+   point the thrusts along ``f_ui``: ``u_φi = atan2(−f_uiy, f_uiz)`` (eq. 25,
+   corrected: the printed ``atan2(f_uiy, −f_uiz)`` asks for a negative thrust,
+   see ``docs/derivations.md``).
+2. Lateral loop (eq. 19–20): the pitch ``u_θ = m_t (−k_px x_G − k_dx ẋ_G) /
+   (cos φ1 f1z + cos φ2 f2z)`` that steers the CoM back to the plane x = 0
+   (eq. 20 corrected: m_t multiplies).
+3. Attitude loop (fast, eq. 27–28): ``q_a^d = [0, u_θ, u_φ1, u_φ2]``, its first
+   and second time derivatives by filtered numerical differentiation (§5.1),
+   the PD law ``u_a``, and the torques ``τ = A_τ⁺ (u_a + M_inv,a c −
+   M_inv,a J_fᵀ f)`` with the minimum-norm pseudo-inverse (eq. 28).
+4. Perturbation handling (eq. 29, switchable): ``f_iz += m_d d_i φ̈_i`` with φ̈_i
+   the roll acceleration the attitude loop commands (``u_a``).
+5. The mixer's inverse turns (f, τ) into the eight rotor forces.
+
+Disturbance cancellation: given the state estimator's estimate ``b`` (9,) of the
+acceleration the model does not explain (:mod:`flypar.control.estimator`), the chain
+loop asks the model for ``u_p − b_p`` (eq. 22) and the attitude loop for
+``u_a − b_a`` (eq. 28): the inversion then produces ``u`` on the robot the model
+is not. (The lateral loop keeps eq. 20: the tool's unexplained x acceleration is
+not the CoM's, and feeding it back there makes the pitch oscillate on a robot
+whose tool is lighter than its model's.)
+
+Force/position control (:class:`ContactReference`, given while the tool is in
+contact): along the wall's normal the chain loop regulates the contact force,
+along the wall it keeps tracking q_p^d. The force the environment applies to the
+tool, ``F`` (3,), enters the inversion as a known generalized force: its q9
+components are ``[F; 0]`` (the tool's position is q9's first three coordinates),
+so eq. (11) gains ``− J_p⁻ᵀ [F_y, F_z, 0, 0]`` (from eq. 7) and eq. (28) ``− M_inv,a [F; 0]``.
+Along the normal that force is the one the controller wants (the desired force
+plus the force loop, :class:`InteractionSettings`); along the wall it is the one
+measured (friction, cancelled).
+
+Every matrix comes from Pinocchio at the measured state, each tick, through
+:func:`flypar.robot.dynamics.tick_terms`. This module is the readable reference of the
+cascade; :class:`flypar.engine.CompiledController` runs the same tick in the compiled
+engine (``flypar/cpp/control/cascade.cpp``), and the tests hold the two equal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..config import TomlSettings
+from ..errors import ParameterError
+from ..robot.allocation import Mixer
+from ..robot.dynamics import tick_terms, total_mass
+from ..robot.model import PHI1, PHI2, Q_A, Q_P, Robot
+from ..validation import as_vector, check_non_negative
+from .filters import FilteredDerivative
+
+
+def pd_gains(natural_pulsation: float, damping: float = 1.0) -> tuple[float, float]:
+    """(K_p, K_d) = (ωn², 2 ζ ωn) of a second-order loop (paper §5.1)."""
+    return natural_pulsation**2, 2.0 * damping * natural_pulsation
+
+
+@dataclass(frozen=True)
+class Gains(TomlSettings):
+    """Natural pulsations (rad/s) of the loops; each loop has damping ``damping``.
+
+    Each loop's PD gains are ``K_p = ωn²``, ``K_d = 2 ζ ωn`` (paper §5.1). Read
+    them from TOML with :meth:`load` (``flypar gains --template`` prints one).
+    """
+
+    toml_title = "flypar controller gains: natural pulsations (rad/s)"
+
+    roll: float = 20.0
+    """ωn of the drone rolls φ1, φ2, attitude loop (rad/s)."""
+    yaw_pitch: float = 7.0
+    """ωn of ψ and θ, attitude loop (rad/s)."""
+    chain: float = 3.0
+    """ωn of the passive chain q_p = [y, z, φ, q21] (rad/s)."""
+    lateral: float = 2.0
+    """ωn of the CoM along x, lateral loop (rad/s)."""
+    damping: float = 1.0
+    """ζ, damping ratio of every loop (1 = critical)."""
+
+    def __post_init__(self) -> None:
+        for name in ("roll", "yaw_pitch", "chain", "lateral", "damping"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(name, value, "gain must be a number")
+            if not (np.isfinite(value) and value > 0.0):
+                raise ParameterError(name, value, "gain must be a positive number")
+            object.__setattr__(self, name, float(value))
+
+    def attitude(self) -> tuple[np.ndarray, np.ndarray]:
+        """(K_pa, K_da) diagonals (4,) for q_a = [ψ, θ, φ1, φ2]."""
+        kp_yp, kd_yp = pd_gains(self.yaw_pitch, self.damping)
+        kp_r, kd_r = pd_gains(self.roll, self.damping)
+        return np.array([kp_yp, kp_yp, kp_r, kp_r]), np.array([kd_yp, kd_yp, kd_r, kd_r])
+
+
+#: Force/position control modes of the chain loop in contact.
+INTERACTION_MODES = ("force", "impedance")
+
+
+@dataclass(frozen=True)
+class InteractionSettings:
+    """How the chain loop regulates the contact force along the wall's normal.
+
+    Along the normal the tool's motion is a velocity loop,
+    ``u_n = −normal_damping (ṗ_n − v_a − admittance · e)`` with ``e = F_d − F`` the
+    error of the measured normal force and ``v_a`` the reference's approach speed:
+    before the touch it moves the tool in, in contact it damps the motion.
+    ``"force"`` (direct force control) adds the push ``F_d + force_gain · e +
+    force_integral · ∫e`` (the integral runs in contact only, bounded by
+    ``integral_limit``). ``"impedance"`` makes the tool, from the touch on, a spring
+    of ``impedance_stiffness`` and a damper of ``impedance_damping`` about a set point
+    ``F_d / K`` behind the point of touch, without force feedback.
+    """
+
+    mode: str = "force"
+    normal_damping: float = 3.0
+    """Gain (1/s) of the normal velocity loop (above ≈ 8/s it meets the drones' roll lag)."""
+    admittance: float = 5e-3
+    """Speed (m/s) per newton of force error of that loop's reference (m/(N·s))."""
+    force_gain: float = 0.0
+    """Proportional force feedback (dimensionless), force mode."""
+    force_integral: float = 1.5
+    """Integral action on the force error (1/s), force mode."""
+    integral_limit: float = 10.0
+    """Bound (N) on the integral term (anti-windup)."""
+    impedance_stiffness: float = 100.0
+    """K (N/m), impedance mode."""
+    impedance_damping: float = 40.0
+    """D (N·s/m), impedance mode."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in INTERACTION_MODES:
+            raise ParameterError("mode", self.mode, f"must be one of {INTERACTION_MODES}")
+        for name in (
+            "normal_damping",
+            "admittance",
+            "force_gain",
+            "force_integral",
+            "integral_limit",
+            "impedance_stiffness",
+            "impedance_damping",
+        ):
+            check_non_negative(name, getattr(self, name))
+
+
+@dataclass(frozen=True)
+class ContactReference:
+    """What the chain loop needs at one tick of force/position control.
+
+    normal : (3,) unit vector into the wall (the direction the tool pushes along).
+    force_desired : the normal force to apply (N, ≥ 0, pushing into the wall).
+    touch : (3,) where the tool touched the wall (m), the impedance's reference;
+        ``None`` before the touch (the tool then moves in, pushing nothing).
+    approach_speed : the speed (m/s) towards the wall the normal velocity loop adds
+        to its reference (the approach before the touch, fading out after it).
+    """
+
+    normal: np.ndarray
+    force_desired: float
+    touch: np.ndarray | None = None
+    approach_speed: float = 0.0
+    force_steady: bool = True
+    """Whether the desired force is steady (not ramping): the integral runs only then."""
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Everything that tunes the cascade.
+
+    ``derivative_filter_order`` and ``derivative_cutoff_hz`` set the Butterworth
+    filters of the numerical derivatives of q_a^d (§5.1).
+    """
+
+    gains: Gains = field(default_factory=Gains)
+    perturbation_compensation: bool = True
+    """Eq. (29): add m_d d_i φ̈_i to the thrusts."""
+    derivative_filter_order: int = 2
+    derivative_cutoff_hz: float = 2.0
+    dt: float = 1e-3
+    """Control period (s)."""
+    interaction: InteractionSettings = field(default_factory=InteractionSettings)
+    """Force/position control in contact."""
+    keep_torques: bool = False
+    """When a drone's four rotor forces do not fit the limits, shift them all by one
+    amount: the drone keeps its torques (its attitude) and gives up thrust. Off: each
+    rotor is clipped by the plant (the paper's). The push scenario turns it on."""
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """What one tick computed (all at the measured state)."""
+
+    rotor_forces: np.ndarray
+    """(8,) commanded rotor forces (N), before any clipping."""
+    thrusts: np.ndarray
+    """(2,) f = [f1z, f2z] (N), eq. (22) or (29)."""
+    torques: np.ndarray
+    """(6,) τ (N·m), eq. (28)."""
+    attitude_desired: np.ndarray
+    """(4,) q_a^d = [ψ^d, u_θ, u_φ1, u_φ2] (rad)."""
+    attitude_rate_desired: np.ndarray
+    """(4,) filtered dq_a^d/dt (rad/s)."""
+    attitude_acceleration_desired: np.ndarray
+    """(4,) filtered d²q_a^d/dt² (rad/s²)."""
+    u_p: np.ndarray
+    """(4,) auxiliary input of the chain loop (eq. 21)."""
+    u_a: np.ndarray
+    """(4,) auxiliary input of the attitude loop (eq. 27)."""
+    chain_forces: np.ndarray
+    """(4,) [f_u1; f_u2] (N), eq. (22)."""
+    com: np.ndarray
+    """(2,) x_G (m) and ẋ_G (m/s)."""
+    predicted_acceleration: np.ndarray
+    """(9,) q̈9 the model predicts under the rotor forces clipped to their limits (eq. 15)
+    and the measured contact force (when a force sensor measures it)."""
+    contact_force: np.ndarray | None = None
+    """(3,) the environment's force on the tool as the controller saw it (measured, or
+    estimated from ``b``); ``None`` out of contact."""
+
+
+class CascadeController:
+    """The cascade of paper §4 for one robot; call :meth:`step` once per control period."""
+
+    def __init__(self, robot: Robot, settings: ControllerSettings | None = None) -> None:
+        self.robot = robot
+        self.settings = ControllerSettings() if settings is None else settings
+        s = self.settings
+        self._kp_p, self._kd_p = pd_gains(s.gains.chain, s.gains.damping)
+        self._kp_x, self._kd_x = pd_gains(s.gains.lateral, s.gains.damping)
+        self._kp_a, self._kd_a = s.gains.attitude()
+        self._total_mass = total_mass(robot)
+        self._drone_mass = robot.params.drone_mass
+        self._offsets = np.array(robot.params.offsets)
+        self.mixer = Mixer(robot.params)
+        self._q_p, self._q_a, self._rolls = list(Q_P), list(Q_A), [PHI1, PHI2]
+        self._fy, self._fz = [0, 2], [1, 3]  # rows of f_u: each drone's y and z force
+        self._E_tool = np.eye(9)[:, :3]  # q9's tool position columns
+        self._attitude_derivative = FilteredDerivative(
+            s.derivative_filter_order, s.derivative_cutoff_hz, s.dt, 4, second=True
+        )
+        self._started = False
+        self._force_integral = 0.0
+        self._in_contact = False
+        self._terms = None
+        self._tool_force = None
+
+    def reset(self) -> None:
+        """Forget the filters' history (the next tick starts them at rest)."""
+        self._started = False
+        self._force_integral = 0.0
+        self._in_contact = False
+
+    def step(
+        self,
+        q9: ArrayLike,
+        v9: ArrayLike,
+        q_p_desired: ArrayLike,
+        qd_p_desired: ArrayLike,
+        qdd_p_desired: ArrayLike,
+        disturbance: ArrayLike | None = None,
+        contact: ContactReference | None = None,
+        tool_force: ArrayLike | None = None,
+    ) -> ControlOutput:
+        """One tick at the measured ``q9``, ``v9`` (9,) towards q_p^d and its derivatives (4,).
+
+        ``disturbance`` (9,) is the estimated acceleration the model does not explain
+        (m/s², rad/s²; :attr:`StateEstimator.b`), cancelled in the dynamic inversion;
+        ``None``: none (the paper's controller). ``contact``: force/position control
+        along its normal (``None``: position control). ``tool_force`` (3,): the force
+        the environment applies to the tool (N, world) as a force sensor measures it;
+        the model's prediction includes it, and the inversion cancels it (along the
+        wall only, in force/position control). Without it the force is estimated
+        from ``disturbance`` in force/position control.
+        """
+        b = None if disturbance is None else as_vector(disturbance, 9, "disturbance")
+        q9 = as_vector(q9, 9, "q9")
+        v9 = as_vector(v9, 9, "v9")
+        q_p_d = as_vector(q_p_desired, 4, "q_p_desired")
+        qd_p_d = as_vector(qd_p_desired, 4, "qd_p_desired")
+        qdd_p_d = as_vector(qdd_p_desired, 4, "qdd_p_desired")
+        terms = self._terms = tick_terms(self.robot, q9, v9)  # Pinocchio, at the measured state
+        F_known = None if tool_force is None else as_vector(tool_force, 3, "tool_force")
+        F_inv, F_seen = F_known, None
+        if contact is None:
+            self._in_contact = False
+            u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b, F_inv)
+        else:  # force/position control: the normal part of u_p and of the tool's force replaced
+            u_p = self.chain_feedback(q9, v9, q_p_d, qd_p_d, qdd_p_d)
+            b, F_seen, F_inv, u_p[:2] = self.interaction(
+                terms, q9, v9, u_p[:2], b, F_known, contact
+            )
+            f_u, f, u_phi = self.chain_forces(terms, q9, u_p, b, F_inv)
+        u_theta = self.lateral_loop(terms, q9, f)
+        q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
+        qd_a_d, qdd_a_d = self.attitude_filters(q_a_d)
+        u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b, F_inv)
+        rotor_forces, predicted = self.allocate(terms, f, tau, F_known, self.settings.keep_torques)
+        return ControlOutput(
+            rotor_forces=rotor_forces,
+            thrusts=f,
+            torques=tau,
+            attitude_desired=q_a_d,
+            attitude_rate_desired=qd_a_d,
+            attitude_acceleration_desired=qdd_a_d,
+            u_p=u_p,
+            u_a=u_a,
+            chain_forces=f_u,
+            com=np.array([terms.x_G, terms.vx_G]),
+            predicted_acceleration=predicted,
+            contact_force=F_seen,
+        )
+
+    # -- the stages of one tick (unchecked; called by step) ------------------
+    def chain_loop(self, terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b=None, F=None):
+        """Eq. (21), (22), (25): (u_p (4,), f_u (4,), thrusts f (2,), desired rolls (2,))."""
+        u_p = self.chain_feedback(q9, v9, q_p_d, qd_p_d, qdd_p_d)
+        return (u_p, *self.chain_forces(terms, q9, u_p, b, F))
+
+    def chain_feedback(self, q9, v9, q_p_d, qd_p_d, qdd_p_d):
+        """Eq. (21): the auxiliary input u_p (4,) of the chain."""
+        e_p = q9[self._q_p] - q_p_d
+        ed_p = v9[self._q_p] - qd_p_d
+        return qdd_p_d - self._kp_p * e_p - self._kd_p * ed_p  # eq. (21)
+
+    def chain_forces(self, terms, q9, u_p, b=None, F=None):
+        """Eq. (22), (25): f_u (4,), thrusts f (2,) and desired rolls (2,) giving the chain
+        ``u_p``; ``F`` (3,) a known force (N, world) of the environment on the tool."""
+        asked = u_p if b is None else u_p - b[self._q_p]  # the model's share of u_p
+        f_u = terms.M_t @ asked + terms.c_t  # eq. (22), lower line
+        if F is not None:  # eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
+            f_u = f_u - terms.solve_J_pT(np.array([F[1], F[2], 0.0, 0.0]))
+        rolls = q9[self._rolls]
+        f = -np.sin(rolls) * f_u[self._fy] + np.cos(rolls) * f_u[self._fz]  # eq. (22)
+        u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
+        return f_u, f, u_phi
+
+    # -- force/position control ---------------------------------------------
+    def interaction(self, terms, q9, v9, u_tool, b, F_measured, contact: ContactReference):
+        """Force/position control along ``contact.normal`` at one tick.
+
+        Returns ``(b, F_seen, F_inv, u_tool)``: the disturbance estimate left to
+        cancel; the environment's force on the tool as measured, or estimated from
+        ``b`` (3,); the force the inversion balances (3,): the one seen along the
+        wall, the one wanted across it; and the tool's (y, z) acceleration (2,),
+        the position loop's along the wall, the force loop's across it.
+
+        Without a measured force, the normal force is the normal part of the
+        tool's unexplained force ``Λ b_tool`` and the friction is left in ``b``,
+        cancelled with the estimate's lag (docs/control.md: on a wall with friction
+        the slide then oscillates).
+        """
+        s = self.settings.interaction
+        n = contact.normal
+        n_yz = n[1:]
+        # the normal part of the tool's unexplained force, Λ b_tool
+        unexplained = np.zeros(3) if b is None else self.unexplained_tool_force(b, terms)
+        unexplained = (unexplained @ n) * n
+        F_seen = unexplained if F_measured is None else F_measured
+        if b is not None:  # b's normal part at the tool: regulated by the force loop, not cancelled
+            E_F = np.zeros(9)
+            E_F[:3] = unexplained
+            b = b - terms.solve_M(E_F)
+        speed = float(v9[1:3] @ n_yz)  # of the tool towards the wall (m/s)
+        along = u_tool - (u_tool @ n_yz) * n_yz
+        error = contact.force_desired + float(F_seen @ n)  # F_d − the normal force
+        u_normal = -s.normal_damping * (speed - contact.approach_speed - s.admittance * error)
+        if contact.touch is None:  # before the touch: move in, push nothing
+            self._in_contact = False
+            push = 0.0
+        elif s.mode == "force":
+            if not self._in_contact:  # the touch: start the integral afresh
+                self._in_contact = True
+                self._force_integral = 0.0
+            if contact.force_steady:  # while F_d ramps the force lags it: no windup
+                integral = self._force_integral + s.force_integral * error * self.settings.dt
+                self._force_integral = min(s.integral_limit, max(-s.integral_limit, integral))
+            push = contact.force_desired + s.force_gain * error + self._force_integral
+        else:  # impedance about a set point F_d / K behind the touch
+            self._in_contact = True
+            depth = float((q9[:3] - contact.touch) @ n)
+            push = contact.force_desired - s.impedance_stiffness * depth
+            push -= s.impedance_damping * speed
+            u_normal = 0.0
+        F_inv = F_seen - (F_seen @ n) * n - push * n
+        return b, F_seen, F_inv, along + u_normal * n_yz
+
+    def unexplained_tool_force(self, b: np.ndarray, terms=None) -> np.ndarray:
+        """Λ b_tool (3,) (N): the force at the tool that would explain ``b``'s tool part,
+        with Λ = ((M⁻¹)_tool)⁻¹ the tool's apparent inertia (at the last tick's state
+        unless ``terms`` are given)."""
+        terms = self._terms if terms is None else terms
+        M_inv_tool = terms.solve_M(self._E_tool)[:3]
+        return np.linalg.solve(M_inv_tool, b[:3])
+
+    def lateral_loop(self, terms, q9, f) -> float:
+        """Eq. (19)-(20), corrected (m_t multiplies): the desired pitch u_θ (rad)."""
+        vertical = np.cos(q9[self._rolls]) @ f
+        return self._total_mass * (-self._kp_x * terms.x_G - self._kd_x * terms.vx_G) / vertical
+
+    def attitude_filters(self, q_a_d):
+        """Filtered first and second time derivatives of q_a^d (§5.1), each (4,)."""
+        if not self._started:
+            self._attitude_derivative.reset(q_a_d)
+            self._started = True
+        return self._attitude_derivative(q_a_d)
+
+    def attitude_loop(self, terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b=None, F=None):
+        """Eq. (27), (29), (28): (u_a (4,), thrusts f (2,), torques τ (6,)); ``F`` (3,) a
+        known force (N, world) of the environment on the tool."""
+        e_a = q9[self._q_a] - q_a_d
+        ed_a = v9[self._q_a] - qd_a_d
+        u_a = qdd_a_d - self._kp_a * e_a - self._kd_a * ed_a  # eq. (27)
+        asked = u_a if b is None else u_a - b[self._q_a]  # the model's share of u_a
+        if self.settings.perturbation_compensation:  # eq. (29), the rolls the model is asked for
+            f = f + self._drone_mass * self._offsets * asked[2:]
+        generalized = terms.c - terms.J_f.T @ f
+        if F is not None:
+            generalized[:3] -= F
+        rhs = asked + terms.M_inv_a @ generalized
+        return u_a, f, terms.A_tau_pinv @ rhs  # eq. (28), minimum-norm
+
+    def allocate(self, terms, f, tau, F=None, keep_torques=False):
+        """Rotor forces (8,) of (f, τ) by the mixer's inverse, and the model's q̈9 (9,)
+        under those forces clipped to the limits (eq. 15) and the known tool force ``F``
+        (3,), for the state estimator. With ``keep_torques`` a drone beyond its rotor
+        limits gives up thrust, not torque (:meth:`Mixer.keep_torques`)."""
+        rotor_forces = self.mixer.rotor_forces(f, tau)
+        if keep_torques:
+            rotor_forces = self.mixer.keep_torques(rotor_forces)
+        self._tool_force = F
+        return rotor_forces, self._prediction(terms, rotor_forces, F)
+
+    def predict(self, rotor_forces: ArrayLike) -> np.ndarray:
+        """The model's q̈9 (9,) at the last tick's state under ``rotor_forces`` (8,) (N),
+        clipped to the limits, and the tool force measured then: the state estimator's
+        prediction when the robot flies other rotor forces than the cascade's."""
+        rotor_forces = as_vector(rotor_forces, 8, "rotor_forces")
+        return self._prediction(self._terms, rotor_forces, self._tool_force)
+
+    def _prediction(self, terms, rotor_forces, F):
+        wrench = self.mixer.wrenches(self.mixer.clip(rotor_forces)[0])
+        generalized = terms.J_f.T @ wrench[:, 2] + terms.J_tau.T @ wrench[:, 3:].ravel()
+        if F is not None:
+            generalized[:3] += F
+        return terms.solve_M(generalized - terms.c)

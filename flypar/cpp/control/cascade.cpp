@@ -1,0 +1,178 @@
+// Mirrors flypar/control/cascade.py: CascadeController.step and its stages, one function each.
+#include "control/cascade.hpp"
+
+#include <cmath>
+
+namespace flypar {
+
+Cascade::Cascade(RobotPtr robot, ControllerConfig config)
+    : config_(std::move(config)),
+      evaluator_(std::move(robot)),
+      attitude_derivative_(config_.sections, config_.dt) {}
+
+void Cascade::reset() {
+  started_ = false;
+  force_integral_ = 0.0;
+  in_contact_ = false;
+}
+
+void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
+                   const Vec4& qdd_p_d, const Vec9* b_in, const ContactReference* contact,
+                   const Vec3* tool_force, ControlOutput& out) {
+  evaluator_.tick_terms(q9, v9, terms_);  // Pinocchio, at the measured state
+  Vec9 b_store = b_in == nullptr ? Vec9::Zero() : *b_in;
+  Vec9* b = b_in == nullptr ? nullptr : &b_store;
+  const Vec3* F_inv = tool_force;
+  Vec3 F_inv_store;
+  Vec2 f, u_phi;
+  out.has_contact_force = false;
+  out.contact_force.setZero();
+  out.u_p = chain_feedback(q9, v9, q_p_d, qd_p_d, qdd_p_d);  // eq. (21)
+  if (contact == nullptr) {
+    in_contact_ = false;
+  } else {  // force/position control: the normal part of u_p and of the tool's force replaced
+    interaction(q9, v9, out.u_p.head<2>(), b, tool_force, *contact, out.contact_force,
+                F_inv_store);
+    out.has_contact_force = true;
+    F_inv = &F_inv_store;
+  }
+  chain_forces(q9, out.u_p, b, F_inv, out.chain_forces, f, u_phi);
+  const double u_theta = lateral_loop(q9, f);
+  const Vec4 q_a_d(0.0, u_theta, u_phi[0], u_phi[1]);
+  // the attitude filters (§5.1)
+  if (!started_) {
+    attitude_derivative_.reset(q_a_d);
+    started_ = true;
+  }
+  Vec4 qd_a_d, qdd_a_d;
+  attitude_derivative_(q_a_d, qd_a_d, qdd_a_d);
+  // the attitude loop, eq. (27), (29), (28)
+  Vec4 e_a, ed_a, asked;
+  for (int k = 0; k < 4; ++k) {
+    e_a[k] = q9[Q_A[k]] - q_a_d[k];
+    ed_a[k] = v9[Q_A[k]] - qd_a_d[k];
+  }
+  const Vec4 u_a = qdd_a_d - config_.kp_a.cwiseProduct(e_a) - config_.kd_a.cwiseProduct(ed_a);
+  asked = u_a;
+  if (b != nullptr)
+    for (int k = 0; k < 4; ++k) asked[k] -= (*b)[Q_A[k]];  // the model's share of u_a
+  if (config_.perturbation_compensation)  // eq. (29), the rolls the model is asked for
+    f += config_.drone_mass * config_.offsets.cwiseProduct(asked.tail<2>());
+  Vec9 generalized = terms_.c - terms_.J_f.transpose() * f;
+  if (F_inv != nullptr) generalized.head<3>() -= *F_inv;
+  const Vec4 rhs = asked + terms_.M_inv_a * generalized;
+  const Vec6 tau = terms_.A_tau_pinv * rhs;  // eq. (28), minimum-norm
+  // allocation, and the model's prediction for the state estimator
+  Vec8 rotor = config_.mixer.rotor_forces(f, tau);
+  if (config_.keep_torques) rotor = config_.mixer.keep_torques(rotor);
+  has_tool_force_ = tool_force != nullptr;
+  if (has_tool_force_) tool_force_ = *tool_force;
+  out.rotor_forces = rotor;
+  out.thrusts = f;
+  out.torques = tau;
+  out.attitude_desired = q_a_d;
+  out.attitude_rate_desired = qd_a_d;
+  out.attitude_acceleration_desired = qdd_a_d;
+  out.u_a = u_a;
+  out.com = Vec2(terms_.x_G, terms_.vx_G);
+  out.predicted_acceleration = prediction(rotor, tool_force);
+}
+
+Vec4 Cascade::chain_feedback(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d,
+                             const Vec4& qd_p_d, const Vec4& qdd_p_d) const {
+  Vec4 e_p, ed_p;
+  for (int k = 0; k < 4; ++k) {
+    e_p[k] = q9[Q_P[k]] - q_p_d[k];
+    ed_p[k] = v9[Q_P[k]] - qd_p_d[k];
+  }
+  return qdd_p_d - config_.kp_p * e_p - config_.kd_p * ed_p;  // eq. (21)
+}
+
+void Cascade::chain_forces(const Vec9& q9, const Vec4& u_p, const Vec9* b, const Vec3* F,
+                           Vec4& f_u, Vec2& f, Vec2& u_phi) const {
+  Vec4 asked = u_p;  // the model's share of u_p
+  if (b != nullptr)
+    for (int k = 0; k < 4; ++k) asked[k] -= (*b)[Q_P[k]];
+  f_u = terms_.M_t * asked + terms_.c_t;  // eq. (22), lower line
+  if (F != nullptr)  // eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
+    f_u -= terms_.J_pT_lu.solve(Vec4((*F)[1], (*F)[2], 0.0, 0.0));
+  for (int i = 0; i < 2; ++i) {
+    const double roll = q9[PHI1 + i];
+    const double fy = f_u[2 * i], fz = f_u[2 * i + 1];
+    f[i] = -std::sin(roll) * fy + std::cos(roll) * fz;  // eq. (22)
+    u_phi[i] = std::atan2(-fy, fz);                       // eq. (25), corrected
+  }
+}
+
+void Cascade::interaction(const Vec9& q9, const Vec9& v9, Eigen::Ref<Vec2> u_tool, Vec9* b,
+                          const Vec3* F_measured, const ContactReference& contact,
+                          Vec3& F_seen, Vec3& F_inv) {
+  const ControllerConfig& s = config_;
+  const Vec3& n = contact.normal;
+  const Vec2 n_yz = n.tail<2>();
+  // the normal part of the tool's unexplained force, Λ b_tool
+  Vec3 unexplained = b == nullptr ? Vec3::Zero() : unexplained_tool_force(*b, terms_);
+  unexplained = unexplained.dot(n) * n;
+  F_seen = F_measured == nullptr ? unexplained : *F_measured;
+  if (b != nullptr) {  // b's normal part at the tool: regulated by the force loop
+    Vec9 E_F = Vec9::Zero();
+    E_F.head<3>() = unexplained;
+    *b -= terms_.M_llt.solve(E_F);
+  }
+  const double speed = v9.segment<2>(1).dot(n_yz);  // of the tool towards the wall (m/s)
+  const Vec2 along = u_tool - u_tool.dot(n_yz) * n_yz;
+  const double error = contact.force_desired + F_seen.dot(n);  // F_d − the normal force
+  double u_normal =
+      -s.normal_damping * (speed - contact.approach_speed - s.admittance * error);
+  double push = 0.0;
+  if (!contact.touched) {  // before the touch: move in, push nothing
+    in_contact_ = false;
+  } else if (!s.impedance) {
+    if (!in_contact_) {  // the touch: start the integral afresh
+      in_contact_ = true;
+      force_integral_ = 0.0;
+    }
+    if (contact.force_steady) {  // while F_d ramps the force lags it: no windup
+      const double integral = force_integral_ + s.force_integral * error * s.dt;
+      force_integral_ = std::min(s.integral_limit, std::max(-s.integral_limit, integral));
+    }
+    push = contact.force_desired + s.force_gain * error + force_integral_;
+  } else {  // impedance about a set point F_d / K behind the touch
+    in_contact_ = true;
+    const double depth = (q9.head<3>() - contact.touch).dot(n);
+    push = contact.force_desired - s.impedance_stiffness * depth;
+    push -= s.impedance_damping * speed;
+    u_normal = 0.0;
+  }
+  F_inv = F_seen - F_seen.dot(n) * n - push * n;
+  u_tool = along + u_normal * n_yz;
+}
+
+Vec3 Cascade::unexplained_tool_force(const Vec9& b, const TickTerms& terms) const {
+  const Eigen::Matrix<double, 9, 3> E_tool = Eigen::Matrix<double, 9, 3>::Identity();
+  const Eigen::Matrix3d M_inv_tool = terms.M_llt.solve(E_tool).topRows<3>();
+  return M_inv_tool.partialPivLu().solve(b.head<3>());
+}
+
+double Cascade::lateral_loop(const Vec9& q9, const Vec2& f) const {
+  // eq. (19)-(20), corrected (m_t multiplies)
+  const double vertical = std::cos(q9[PHI1]) * f[0] + std::cos(q9[PHI2]) * f[1];
+  return config_.total_mass * (-config_.kp_x * terms_.x_G - config_.kd_x * terms_.vx_G) /
+         vertical;
+}
+
+Vec9 Cascade::prediction(const Vec8& rotor_forces, const Vec3* F) const {
+  const Eigen::Matrix<double, 2, 6> w = config_.mixer.wrenches(config_.mixer.clip(rotor_forces));
+  Vec6 torques;
+  torques << w.row(0).tail<3>().transpose(), w.row(1).tail<3>().transpose();
+  Vec9 generalized = terms_.J_f.transpose() * Vec2(w(0, 2), w(1, 2)) +
+                     terms_.J_tau.transpose() * torques;
+  if (F != nullptr) generalized.head<3>() += *F;
+  return terms_.M_llt.solve(generalized - terms_.c);  // eq. (15)
+}
+
+Vec9 Cascade::predict(const Vec8& rotor_forces) const {
+  return prediction(rotor_forces, has_tool_force_ ? &tool_force_ : nullptr);
+}
+
+}  // namespace flypar

@@ -1,0 +1,93 @@
+// The paper's cascaded feedback-linearisation controller (§4, eq. 19-29), with the
+// disturbance cancellation and force/position control of flypar.
+// Mirrors flypar/control/cascade.py (CascadeController and its stages).
+#pragma once
+
+#include "robot/allocation.hpp"
+#include "robot/dynamics.hpp"
+#include "control/filters.hpp"
+
+namespace flypar {
+
+// What CascadeController reads of ControllerSettings and the robot, resolved in Python.
+struct ControllerConfig {
+  double kp_p = 9.0, kd_p = 6.0;  // chain loop (eq. 21)
+  double kp_x = 4.0, kd_x = 4.0;  // lateral loop (eq. 20)
+  Vec4 kp_a = Vec4::Zero(), kd_a = Vec4::Zero();  // attitude loop (eq. 27)
+  double total_mass = 0.0, drone_mass = 0.0;
+  Vec2 offsets = Vec2::Zero();  // d_1, d_2 (m), eq. (29)
+  bool perturbation_compensation = true;
+  bool keep_torques = false;
+  double dt = 1e-3;
+  Eigen::MatrixXd sections;  // the derivative filters' Butterworth sections (n, 5)
+  Mixer mixer;
+  // InteractionSettings
+  bool impedance = false;
+  double normal_damping = 3.0, admittance = 5e-3, force_gain = 0.0, force_integral = 1.5;
+  double integral_limit = 10.0, impedance_stiffness = 100.0, impedance_damping = 40.0;
+};
+
+// flypar.control.ContactReference
+struct ContactReference {
+  Vec3 normal = Vec3::Zero();
+  double force_desired = 0.0;
+  bool touched = false;
+  Vec3 touch = Vec3::Zero();
+  double approach_speed = 0.0;
+  bool force_steady = true;
+};
+
+// flypar.control.ControlOutput
+struct ControlOutput {
+  Vec8 rotor_forces;
+  Vec2 thrusts;
+  Vec6 torques;
+  Vec4 attitude_desired, attitude_rate_desired, attitude_acceleration_desired;
+  Vec4 u_p, u_a, chain_forces;
+  Vec2 com;
+  Vec9 predicted_acceleration;
+  bool has_contact_force = false;
+  Vec3 contact_force = Vec3::Zero();
+};
+
+class Cascade {
+ public:
+  Cascade(RobotPtr robot, ControllerConfig config);
+  // CascadeController.reset
+  void reset();
+  // CascadeController.step; b, contact and tool_force may be null.
+  void step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
+            const Vec4& qdd_p_d, const Vec9* b, const ContactReference* contact,
+            const Vec3* tool_force, ControlOutput& out);
+  // CascadeController.predict: the model's q̈9 at the last tick under rotor_forces.
+  Vec9 predict(const Vec8& rotor_forces) const;
+  // CascadeController.unexplained_tool_force: Λ b_tool (N) at the last tick's terms.
+  Vec3 unexplained_tool_force(const Vec9& b) const { return unexplained_tool_force(b, terms_); }
+  const TickTerms& terms() const { return terms_; }
+  TermsEvaluator& evaluator() { return evaluator_; }
+  const ControllerConfig& config() const { return config_; }
+
+ private:
+  Vec4 chain_feedback(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
+                      const Vec4& qdd_p_d) const;
+  void chain_forces(const Vec9& q9, const Vec4& u_p, const Vec9* b, const Vec3* F, Vec4& f_u,
+                    Vec2& f, Vec2& u_phi) const;
+  void interaction(const Vec9& q9, const Vec9& v9, Eigen::Ref<Vec2> u_tool, Vec9* b,
+                   const Vec3* F_measured, const ContactReference& contact, Vec3& F_seen,
+                   Vec3& F_inv);
+  Vec3 unexplained_tool_force(const Vec9& b, const TickTerms& terms) const;
+  double lateral_loop(const Vec9& q9, const Vec2& f) const;
+  Vec9 prediction(const Vec8& rotor_forces, const Vec3* F) const;
+
+  ControllerConfig config_;
+  TermsEvaluator evaluator_;
+  TickTerms terms_;
+  FilteredDerivative<4> attitude_derivative_;
+  bool started_ = false;
+  double force_integral_ = 0.0;
+  bool in_contact_ = false;
+  bool has_tool_force_ = false;
+  Vec3 tool_force_ = Vec3::Zero();
+};
+
+}  // namespace flypar

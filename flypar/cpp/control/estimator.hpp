@@ -1,0 +1,52 @@
+// State estimation from the measured q9: nine steady-state Kalman filters with the
+// model's prediction, and the disturbance estimate b (paper §5.1).
+// Mirrors flypar/control/estimator.py (StateEstimator.update); the gains come from
+// flypar.estimator.steady_state_gain(_with_disturbance), computed once in Python.
+#pragma once
+
+#include "robot/model.hpp"
+
+namespace flypar {
+
+class Estimator {
+ public:
+  Estimator() = default;
+  Estimator(const Vec9& position_gain, const Vec9& velocity_gain, const Vec9& disturbance_gain,
+            bool disturbance, double dt)
+      : position_gain(position_gain),
+        velocity_gain(velocity_gain),
+        disturbance_gain(disturbance_gain),
+        disturbance(disturbance),
+        dt(dt) {}
+
+  void reset(const Vec9& q9, const Vec9& v9) {
+    q = q9;
+    v = v9;
+    b.setZero();
+    started = true;
+  }
+  // StateEstimator.update: fuse one measurement; `acceleration` the model's q̈9 (or null).
+  void update(const Vec9& measured, const Vec9* acceleration) {
+    if (!started) {
+      reset(measured, Vec9::Zero());
+      return;
+    }
+    Vec9 a = acceleration == nullptr ? Vec9::Zero() : *acceleration;
+    if (disturbance) a += b;
+    const Vec9 q_prior = q + dt * v + 0.5 * dt * dt * a;
+    const Vec9 v_prior = v + dt * a;
+    const Vec9 innovation = measured - q_prior;
+    q = q_prior + position_gain.cwiseProduct(innovation);
+    v = v_prior + velocity_gain.cwiseProduct(innovation);
+    if (disturbance) b += disturbance_gain.cwiseProduct(innovation);
+  }
+
+  Vec9 position_gain = Vec9::Zero(), velocity_gain = Vec9::Zero();
+  Vec9 disturbance_gain = Vec9::Zero();
+  bool disturbance = true;
+  double dt = 1e-3;
+  Vec9 q = Vec9::Zero(), v = Vec9::Zero(), b = Vec9::Zero();
+  bool started = false;
+};
+
+}  // namespace flypar

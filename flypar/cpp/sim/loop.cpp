@@ -1,0 +1,250 @@
+// Mirrors flypar/sim/loop.py: SimulationLoop.step (tick, then advance or last_row).
+#include "sim/loop.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace flypar {
+
+namespace {
+template <int N>
+Eigen::Map<Eigen::Matrix<double, N, 1>> row(double* column, int k) {
+  return Eigen::Map<Eigen::Matrix<double, N, 1>>(column + static_cast<std::ptrdiff_t>(k) * N);
+}
+template <int N>
+Eigen::Map<const Eigen::Matrix<double, N, 1>> row(const double* column, int k) {
+  return Eigen::Map<const Eigen::Matrix<double, N, 1>>(column +
+                                                      static_cast<std::ptrdiff_t>(k) * N);
+}
+}  // namespace
+
+Loop::Loop(Cascade& cascade, Estimator& estimator, Plant& plant, const LoopInputs& inputs,
+           const LogColumns& log, int n, PushTask* task)
+    : cascade_(cascade),
+      estimator_(estimator),
+      plant_(plant),
+      in_(inputs),
+      log_(log),
+      n_(n),
+      task_(task) {}
+
+bool Loop::out_of_bounds(int k, const Vec9& q9, const Vec4& desired, double& error) {
+  error = std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
+                    (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
+  if (error > in_.divergence_bound) {
+    failure_ = LoopFailure{k, "tracking_error", "", error};
+    return true;
+  }
+  if (std::abs(std::sin(q9[Q21])) < in_.singularity_threshold) {
+    failure_ = LoopFailure{k, "singularity", "", q9[Q21]};
+    return true;
+  }
+  return false;
+}
+
+int Loop::run(int begin, int end) {
+  for (int k = begin; k < end && k <= n_; ++k) {
+    if (!tick(k)) return k + 1;
+    if (task_ != nullptr && task_->finished(k * in_.dt)) n_ = k;
+    if (k < n_) {
+      if (!advance(k)) return k + 1;
+    } else {
+      last_row(k);
+    }
+  }
+  return std::min(end, n_ + 1);
+}
+
+bool Loop::tick(int k) {
+  const double t = k * in_.dt;
+  Vec9 q9, v9;
+  plant_.paper_state(q9, v9);
+  const auto reference = row<12>(in_.reference, k);
+  Vec4 desired = reference.head<4>(), rate = reference.segment<4>(4);
+  Vec4 acceleration = reference.tail<4>();
+  double error = 0.0;
+  if (task_ == nullptr && out_of_bounds(k, q9, desired, error)) return false;
+  // Sensors.measure: quantised joint angles, then uniform noise
+  Vec9 q_m = q9;
+  if (in_.encoder_step > 0.0) {
+    const double step = in_.encoder_step;
+    const double joint1 = std::nearbyint((q9[PHI1] - q9[PHI]) / step) * step;
+    const double joint3 = std::nearbyint(q9[Q21] / step) * step;
+    const double joint2 = std::nearbyint((q9[PHI2] - q9[PHI] - q9[Q21]) / step) * step;
+    q_m[Q21] = joint3;
+    q_m[PHI1] = q9[PHI] + joint1;
+    q_m[PHI2] = q9[PHI] + joint3 + joint2;
+  }
+  if (in_.noise != nullptr) q_m += row<9>(in_.noise, k);
+  row<9>(log_.q_measured, k) = q_m;
+  const Vec9 q_seen = row<9>(log_.q_measured, std::max(0, k - in_.delay));
+  estimator_.update(q_seen, has_predicted_ ? &predicted_ : nullptr);
+  const Vec9* b = estimator_.disturbance ? &estimator_.b : nullptr;
+  Vec3 F_seen;
+  const Vec3* tool_force = nullptr;
+  ContactReference contact;
+  bool in_force_control = false;
+  if (!plant_.walls().empty()) {  // SimulationLoop._contact_tick
+    const Vec3 F_true = plant_.contact_force();
+    row<3>(log_.contact_force, k) = F_true;
+    bool inside = false;
+    for (const Wall& wall : plant_.walls()) inside |= wall.penetration(q9.head<3>()) > 0.0;
+    log_.in_contact[k] = inside;
+    if (in_.force_sensor) {
+      F_seen = F_true;
+      if (in_.force_noise != nullptr) F_seen += row<3>(in_.force_noise, k);
+      tool_force = &F_seen;
+    }
+    if (task_ != nullptr) {
+      if (task_->contact_missed(t)) {
+        failure_ = LoopFailure{k, "no_contact", "", 0.0};
+        return false;
+      }
+      const Vec3& seen = tool_force != nullptr ? F_seen : tool_force_estimate_;
+      const double normal_force = seen.dot(task_->wall().n);
+      const PushReference r = task_->reference(t, estimator_.q, normal_force, reference.data());
+      desired = r.q;
+      rate = r.qd;
+      acceleration = r.qdd;
+      log_.force_measured[k] = normal_force;
+      if (r.has_force) {
+        log_.force_desired[k] = r.force;
+        contact = ContactReference{task_->n_in(), r.force,          r.touched,
+                                   r.touch,       r.approach_speed, r.steady};
+        in_force_control = true;
+      }
+      if (out_of_bounds(k, q9, desired, error)) return false;
+    }
+  }
+  rate_ = rate;
+  acceleration_ = acceleration;
+  cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b,
+                in_force_control ? &contact : nullptr, tool_force, out_);
+  predicted_ = out_.predicted_acceleration;
+  has_predicted_ = true;
+  if (task_ != nullptr) {
+    if (in_force_control) {
+      log_.force_measured[k] = out_.contact_force.dot(task_->wall().n);
+    } else if (!in_.force_sensor && b != nullptr) {
+      // the contact as the disturbance estimate sees it, for the next tick's search
+      tool_force_estimate_ = cascade_.unexplained_tool_force(*b);
+    }
+  }
+  log_.t[k] = t;
+  row<9>(log_.q, k) = q9;
+  row<9>(log_.v, k) = v9;
+  row<9>(log_.q_estimated, k) = estimator_.q;
+  row<9>(log_.v_estimated, k) = estimator_.v;
+  row<4>(log_.q_p_desired, k) = desired;
+  row<2>(log_.roll_desired, k) = out_.attitude_desired.tail<2>();
+  row<4>(log_.attitude_desired, k) = out_.attitude_desired;
+  row<2>(log_.thrusts, k) = out_.thrusts;
+  row<6>(log_.torques, k) = out_.torques;
+  row<8>(log_.rotor_forces_commanded, k) = out_.rotor_forces;
+  auto q_p_error = row<4>(log_.q_p_error, k);
+  for (int j = 0; j < 4; ++j) q_p_error[j] = q9[Q_P[j]] - desired[j];
+  row<2>(log_.drone_rates, k) = Vec2(v9[PHI1], v9[PHI2]);
+  log_.loop_residual[k] = plant_.residual;
+  if (b != nullptr) row<9>(log_.disturbance_estimated, k) = *b;
+  log_.effector_error[k] = error;
+  return true;
+}
+
+bool Loop::advance(int k) {
+  Eigen::Matrix3d external;
+  const Eigen::Matrix3d* forces = nullptr;
+  if (in_.external != nullptr) {
+    // rows: tool, drone 1's CoM, drone 2's CoM (C order, as the log's (3, 3))
+    external = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(
+        in_.external + static_cast<std::ptrdiff_t>(k) * 9);
+    forces = &external;
+  }
+  const auto failure = plant_.step(out_.rotor_forces, forces);
+  row<8>(log_.rotor_forces, k) = plant_.clipped;
+  row<8>(log_.rotor_forces_applied, k) = plant_.applied;
+  if (forces != nullptr)
+    Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(log_.external_forces +
+                                                            static_cast<std::ptrdiff_t>(k) * 9) =
+        external;
+  for (int j = 0; j < 8; ++j) log_.saturated[8 * k + j] = plant_.excess[j] != 0.0;
+  if (failure) {
+    failure_ = LoopFailure{k + 1, failure->reason, failure->message, 0.0};
+    return false;
+  }
+  return true;
+}
+
+ActionStep Loop::act(int k, int count, const Vec8& action, bool residual, double force_max) {
+  ActionStep step;
+  step.k = k;
+  for (int i = 0; i < count; ++i) {
+    if (k >= n_) {
+      step.truncated = true;
+      break;
+    }
+    auto command = row<8>(log_.rotor_forces_commanded, k);
+    const Vec8 forces = residual ? Vec8(command + action) : action;
+    if (forces != command) {  // the policy's, not the cascade's
+      command = forces;
+      out_.rotor_forces = forces;
+      predicted_ = cascade_.predict(forces);
+    }
+    const bool advanced = advance(k);
+    step.reward += reward(k, force_max);
+    if (advanced) tick(step.k = ++k);
+    if (failure_.rows >= 0) {
+      step.terminated = true;
+      break;
+    }
+    if (task_ != nullptr && task_->finished(k * in_.dt)) {
+      step.truncated = true;
+      break;
+    }
+  }
+  if (k >= n_ && !step.terminated) step.truncated = true;
+  return step;
+}
+
+void Loop::finish(int k) {
+  n_ = k;
+  last_row(k);
+}
+
+void Loop::observe(int k, double* out) const {
+  Eigen::Map<Vec9>{out} = row<9>(log_.q_estimated, k);
+  Eigen::Map<Vec9>{out + 9} = row<9>(log_.v_estimated, k);
+  Eigen::Map<Vec4>{out + 18} = row<4>(log_.q_p_desired, k);
+  Eigen::Map<Vec4>{out + 22} = rate_;
+  Eigen::Map<Vec4>{out + 26} = acceleration_;
+  if (task_ != nullptr) {
+    out[30] = log_.force_measured[k];
+    out[31] = log_.force_desired[k];
+  }
+}
+
+double Loop::reward(int k, double force_max) const {
+  const double error = log_.effector_error[k] / 0.01;
+  const double effort = (row<8>(log_.rotor_forces_applied, k) / force_max).squaredNorm();
+  int clipped = 0;
+  for (int j = 0; j < 8; ++j) clipped += log_.saturated[8 * k + j] ? 1 : 0;
+  double reward = -(error * error) - 0.01 * effort - 0.1 * clipped;
+  if (task_ != nullptr) {
+    const double normal = row<3>(log_.contact_force, k).dot(task_->wall().n);
+    const double miss = normal - log_.force_desired[k];
+    reward -= miss * miss;
+  }
+  return reward;
+}
+
+void Loop::last_row(int k) {
+  const Vec8 clipped = plant_.mixer().clip(row<8>(log_.rotor_forces_commanded, k));
+  row<8>(log_.rotor_forces, k) = clipped;
+  row<8>(log_.rotor_forces_applied, k) =
+      plant_.lag.on && plant_.lag.started ? plant_.lag.forces : clipped;
+  if (k > 0)
+    row<9>(log_.external_forces, k) = row<9>(log_.external_forces, k - 1);
+  else
+    row<9>(log_.external_forces, k).setZero();
+}
+
+}  // namespace flypar

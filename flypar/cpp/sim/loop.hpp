@@ -1,0 +1,102 @@
+// The closed loop of paper §5 at 1 kHz for the built-in scenarios (stabilise, square, any
+// Trajectory, with disturbances and walls, and the push with its task): sensors,
+// estimator, cascade and plant, filling the log's arrays in place.
+// Mirrors flypar/sim/loop.py (SimulationLoop.step: tick, then advance or last_row).
+#pragma once
+
+#include <string>
+
+#include "control/cascade.hpp"
+#include "control/estimator.hpp"
+#include "control/interaction.hpp"
+#include "world/plant.hpp"
+
+namespace flypar {
+
+// The log's columns (flypar.sim.LOG_COLUMNS), each a C-contiguous array of rows.
+struct LogColumns {
+  double *t, *q, *v, *q_measured, *q_estimated, *v_estimated, *q_p_desired, *roll_desired;
+  double *attitude_desired, *thrusts, *torques, *rotor_forces_commanded, *rotor_forces;
+  double *rotor_forces_applied, *external_forces, *disturbance_estimated, *contact_force;
+  double *effector_error, *q_p_error, *drone_rates, *loop_residual;
+  double *force_desired, *force_measured;
+  bool *saturated, *in_contact;
+};
+
+// What the loop reads each tick, drawn or evaluated beforehand in Python.
+struct LoopInputs {
+  const double* reference = nullptr;    // (n+1, 12): q_p^d, q̇_p^d, q̈_p^d (the push: until
+                                        // the approach, its reconfiguration)
+  const double* noise = nullptr;        // (n+1, 9) uniform measurement noise, or null
+  double encoder_step = 0.0;            // rad per count, 0: no quantisation
+  const double* external = nullptr;     // (n, 3, 3) world forces, or null
+  const double* force_noise = nullptr;  // (n+1, 3) force-sensor noise, or null
+  bool force_sensor = true;
+  int delay = 0;                        // ticks of measurement delay
+  double dt = 1e-3;
+  double divergence_bound = 0.5;        // m
+  double singularity_threshold = 0.05;  // |sin q21|
+};
+
+// Why a run stopped early (flypar.sim's failure tuple, its message formatted in Python).
+struct LoopFailure {
+  int rows = -1;       // log rows kept; -1: no failure
+  std::string reason;  // tracking_error, singularity, nan, loop_residual, no_contact
+  std::string message;  // the plant's message (nan, loop_residual)
+  double value = 0.0;   // the effector error (m) or q21 (rad)
+};
+
+// What an action held over several control periods gave (flypar.envs.FlyparEnv.step).
+struct ActionStep {
+  int k = 0;                // the last tick ticked: the observation's
+  double reward = 0.0;      // summed over the periods run
+  bool terminated = false;  // the run failed (failure() says why)
+  bool truncated = false;   // the run's end
+};
+
+class Loop {
+ public:
+  // `task`: the push's (or null); it must outlive the loop.
+  Loop(Cascade& cascade, Estimator& estimator, Plant& plant, const LoopInputs& inputs,
+       const LogColumns& log, int n, PushTask* task);
+  // Runs ticks [begin, end) (each: measure, estimate, control, log, advance the plant);
+  // returns the first tick not run (end, or the tick after a failure).
+  int run(int begin, int end);
+  // FlyparEnv.reset: tick 0 alone (measure, estimate, control, log); false on a failure.
+  bool start() { return tick(0); }
+  // FlyparEnv.step: from tick k (ticked), for up to `count` periods: the action replaces
+  // the cascade's command of the tick (`residual`: is added to it), the plant advances,
+  // the next period is ticked. `force_max` (N) scales the reward's effort term.
+  ActionStep act(int k, int count, const Vec8& action, bool residual, double force_max);
+  // Ends the run at tick k (ticked): its last row, as SimulationLoop.last_row.
+  void finish(int k);
+  // FlyparEnv._observation of the last tick ticked, k: 30 values (32 for the push).
+  void observe(int k, double* out) const;
+  // FlyparEnv._reward of period k (its row of the log complete).
+  double reward(int k, double force_max) const;
+  const LoopFailure& failure() const { return failure_; }
+  int last_tick() const { return n_; }  // the run's last tick (the push ends it early)
+
+ private:
+  bool tick(int k);      // SimulationLoop.tick; false on a failure
+  // _out_of_bounds: a failure (and true) past the divergence bounds; `error` the tool's (m)
+  bool out_of_bounds(int k, const Vec9& q9, const Vec4& desired, double& error);
+  bool advance(int k);   // SimulationLoop.advance; false on a failure
+  void last_row(int k);  // SimulationLoop.last_row
+
+  Cascade& cascade_;
+  Estimator& estimator_;
+  Plant& plant_;
+  LoopInputs in_;
+  LogColumns log_;
+  int n_;
+  PushTask* task_;
+  Vec3 tool_force_estimate_ = Vec3::Zero();  // Λ b_tool of the last tick (no force sensor)
+  Vec9 predicted_ = Vec9::Zero();
+  bool has_predicted_ = false;
+  ControlOutput out_;
+  Vec4 rate_ = Vec4::Zero(), acceleration_ = Vec4::Zero();  // the last tick's q̇_p^d, q̈_p^d
+  LoopFailure failure_;
+};
+
+}  // namespace flypar

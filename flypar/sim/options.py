@@ -1,0 +1,92 @@
+"""The options of a run as it used them, and the checks of their values."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.interaction import PushPlan
+from ..errors import (
+    InputError,
+)
+from ..world.contact import Wall
+from ..world.disturbances import Disturbances
+from ..world.sensors import ENCODER_COUNTS
+
+SCENARIOS = ("stabilise", "square", "push")
+#: The plants a run can fly on: flypar's (Pinocchio's constrained dynamics) or MuJoCo's.
+PLANTS = ("pinocchio", "mujoco")
+_ALIASES = {"stabilize": "stabilise"}
+#: Default length of the stabilisation (s).
+STABILISE_DURATION = 6.0
+#: Time kept after the square's last edge by default (s).
+SQUARE_TAIL = 1.0
+#: Default bound on the effector's tracking error (m) beyond which a run counts as diverged.
+DIVERGENCE_BOUND = 0.5
+#: Largest measurement noise half-width accepted (m or rad).
+NOISE_MAX = 0.1
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """The options of :func:`simulate` (the CLI's flags), as the run used them."""
+
+    scenario: str = "square"
+    t_e: float = 3.0
+    noise: float = 1e-3
+    seed: int = 0
+    duration: float | None = None
+    perturbation_compensation: bool = True
+    encoder_counts: int | None = ENCODER_COUNTS
+    dt: float = 1e-3
+    divergence_bound: float = DIVERGENCE_BOUND
+    requested_window: tuple[float, float] | None = None
+    """The summary's window (s) asked for by the caller; ``None``: the trajectory's own
+    (see :meth:`Result.window`)."""
+    disturbance_observer: bool = True
+    """Whether the estimator estimated, and the controller cancelled, the unexplained
+    acceleration."""
+    disturbances: Disturbances = field(default_factory=Disturbances)
+    """The disturbances applied to the plant."""
+    environment: tuple[Wall, ...] = ()
+    """The walls the tool touches."""
+    push: PushPlan | None = None
+    """The push scenario's plan (``None`` for the other scenarios)."""
+    interaction_mode: str = "force"
+    """Force/position control mode in contact (:class:`~flypar.control.InteractionSettings`)."""
+    force_sensor: bool = True
+    """Whether the controller read a force sensor at the tool (runs with walls)."""
+    plant: str = "pinocchio"
+    """The simulator of the robot: flypar's Pinocchio plant, or MuJoCo (:data:`PLANTS`)."""
+    engine: str = "compiled"
+    """Who computed the loop: the compiled engine or the Python reference (:mod:`flypar.engine`)."""
+
+
+def _check_options(o: SimulationOptions) -> None:
+    if o.scenario not in SCENARIOS:
+        raise InputError(f"unknown scenario {o.scenario!r}; choose one of {SCENARIOS}")
+    for name in ("t_e", "dt"):
+        value = getattr(o, name)
+        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
+    if o.duration is not None and not (np.isfinite(o.duration) and o.duration > 0):
+        raise InputError(f"duration must be a positive number of seconds, got {o.duration!r}")
+    if not (np.isfinite(o.divergence_bound) and o.divergence_bound > 0):
+        raise InputError(
+            f"divergence_bound must be a positive length (m), got {o.divergence_bound!r}"
+        )
+    check_noise(o.noise)
+    if isinstance(o.seed, bool) or not isinstance(o.seed, (int, np.integer)):
+        raise InputError(f"seed must be an integer, got {o.seed!r}")
+
+
+def check_noise(noise: float) -> float:
+    """``noise`` if it is a measurement noise half-width in [0, :data:`NOISE_MAX`] (m or rad)."""
+    if not (isinstance(noise, (int, float)) and np.isfinite(noise) and noise >= 0):
+        raise InputError(f"noise must be a non-negative number (m or rad), got {noise!r}")
+    if noise > NOISE_MAX:
+        raise InputError(
+            f"noise = {noise:g} (m or rad) is not a measurement noise: the half-width must be "
+            f"at most {NOISE_MAX:g} (the paper studies up to 1e-2)"
+        )
+    return float(noise)

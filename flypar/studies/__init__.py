@@ -1,0 +1,1 @@
+"""Many runs: Monte Carlo sweeps (processes or Dask), robustness tables, capability maps."""
