@@ -37,8 +37,9 @@ from .errors import (
 )
 from .robot.capability import force_capability
 from .robot.equilibrium import HoverEquilibrium, hover_equilibrium
-from .robot.model import COORDINATES, Q_P, Robot, default_configuration, load_robot
+from .robot.model import COORDINATES, Q_P, default_configuration
 from .robot.params import RobotParams
+from .robot.robot import Robot, load_robot
 from .sim import Result, SimulationLoop, SimulationOptions, build_loop, simulate
 from .world.contact import Wall
 from .world.disturbances import Disturbances

@@ -67,7 +67,8 @@ def _cmd_gains(args: argparse.Namespace) -> int:
 
 def _cmd_model(args: argparse.Namespace) -> int:
     from .engine import engine_status
-    from .robot.model import default_configuration, load_robot
+    from .robot.model import default_configuration
+    from .robot.robot import load_robot
     from .viz.plots import pose_figure
 
     robot = load_robot(_load_params(args))
@@ -518,7 +519,7 @@ def _cmd_capability(args: argparse.Namespace) -> int:
 
     from .errors import ParameterError
     from .robot.capability import DIRECTIONS, capability_figure, force_capability
-    from .robot.model import load_robot
+    from .robot.robot import load_robot
 
     robot = load_robot(_load_params(args))
     q_p = [0.0, 1.5, math.radians(args.phi), math.radians(args.q21)]

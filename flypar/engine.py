@@ -44,7 +44,7 @@ from .control.filters import butterworth_sections
 from .errors import EngineError, InputError, SimulationError
 from .robot.allocation import Mixer, Saturation
 from .robot.dynamics import total_mass
-from .robot.model import Robot
+from .robot.robot import Robot
 from .robot.urdf import urdf_string
 from .validation import as_vector
 from .world.contact import check_walls

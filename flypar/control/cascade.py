@@ -55,7 +55,8 @@ from ..config import TomlSettings
 from ..errors import ParameterError
 from ..robot.allocation import Mixer
 from ..robot.dynamics import tick_terms, total_mass
-from ..robot.model import PHI1, PHI2, Q_A, Q_P, Robot
+from ..robot.model import PHI1, PHI2, Q_A, Q_P
+from ..robot.robot import Robot
 from ..validation import as_vector, check_non_negative
 from .filters import FilteredDerivative
 

@@ -21,7 +21,7 @@ from ..errors import ParameterError
 from ..validation import as_vector
 from .equilibrium import hover_equilibrium
 from .kinematics import SINGULARITY_THRESHOLD
-from .model import Robot
+from .robot import Robot
 
 #: Step (N) of the search for the first force beyond the limits.
 SCAN_STEP = 1.0

@@ -3,7 +3,7 @@
 How nine-coordinate dynamics come out of the 15-velocity constrained model
 --------------------------------------------------------------------------
 On the constraint manifold Pinocchio's state is a function of the paper's
-coordinates: ``q = q(q9)``, ``v = S(q9) v9`` (:meth:`Robot.velocity_map`), and
+coordinates: ``q = q(q9)``, ``v = S(q9) v9`` (:meth:`RobotModel.velocity_map`), and
 ``a = S q̈9 + Ṡ v9``. The constraint forces do no work along S (``J_c S = 0``),
 so projecting the tree's equations ``M15 a + nle15 = τ + J_cᵀ λ`` with Sᵀ gives
 the paper's eq. (14) exactly::
@@ -16,7 +16,7 @@ from Pinocchio's roll-pitch-yaw Jacobian and its time derivative for B1's free
 flyer, and for drone 2's free flyer solves the weld's acceleration equation
 (equal LOCAL spatial accelerations of the two cut frames).
 
-The passive chain alone (§3.2) uses the same kinematics on ``Robot.chain_model``,
+The passive chain alone (§3.2) uses the same kinematics on ``RobotModel.chain_model``,
 the model with massless drones, restricted to ``q_p = [y, z, φ, q21]``.
 
 Discrepancies with the printed paper (derivation in ``docs/derivations.md``):
@@ -38,7 +38,7 @@ from .coordinates import PHI, PHI1, PHI2, PSI, Q_A, Q_P, THETA, X
 from .kinematics import chain_jacobian_from, check_singularity, planar_projection
 
 if TYPE_CHECKING:
-    from .model import Robot
+    from .model import RobotModel
 
 LOCAL = pin.ReferenceFrame.LOCAL
 WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -69,7 +69,7 @@ class State:
     a_drift: np.ndarray
 
 
-def evaluate_state(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> State:
+def evaluate_state(robot: RobotModel, q9: ArrayLike, v9: ArrayLike) -> State:
     """q, v, S and Ṡ v9 at (q9, v9); leaves forward kinematics (q, v, Ṡ v9) in ``robot.data``."""
     q9 = as_vector(q9, 9, "q9")
     v9 = as_vector(v9, 9, "v9")
@@ -137,7 +137,7 @@ class FullDynamics:
         return np.linalg.solve(self.M, self.generalized_force(f, tau) - self.c)
 
 
-def full_dynamics(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> FullDynamics:
+def full_dynamics(robot: RobotModel, q9: ArrayLike, v9: ArrayLike) -> FullDynamics:
     """M, c, J, J_τ, J_f, M_inv,a and A_τ of eq. (14)–(17) at (q9, v9), from Pinocchio."""
     state = evaluate_state(robot, q9, v9)
     model, data = robot.model, robot.data
@@ -154,14 +154,14 @@ def full_dynamics(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> FullDynamics:
     return FullDynamics(M, c, J, J_tau, J_f, M_inv_a, M_inv_a @ J_tau.T)  # eq. (17)
 
 
-def mass_matrix(robot: Robot, q9: ArrayLike) -> np.ndarray:
+def mass_matrix(robot: RobotModel, q9: ArrayLike) -> np.ndarray:
     """M (9, 9) of eq. (14) at ``q9``."""
     q9 = as_vector(q9, 9, "q9")
     q = robot.to_pinocchio(q9)
     return projected_inertia(robot.model, robot.data, q, robot.velocity_map(q9, q))
 
 
-def nonlinear_effects(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> np.ndarray:
+def nonlinear_effects(robot: RobotModel, q9: ArrayLike, v9: ArrayLike) -> np.ndarray:
     """c (9,) of eq. (14): gravity, Coriolis and centrifugal effects at (q9, v9)."""
     state = evaluate_state(robot, q9, v9)
     return state.S.T @ pin.rnea(robot.model, robot.data, state.q, state.v, state.a_drift)
@@ -177,7 +177,7 @@ def _planar(q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return q9, v9
 
 
-def _chain_terms(robot: Robot, state: State) -> tuple[np.ndarray, np.ndarray]:
+def _chain_terms(robot: RobotModel, state: State) -> tuple[np.ndarray, np.ndarray]:
     """M_p (4, 4) and c_p (4,) at an evaluated planar state."""
     model, data = robot.chain_model, robot.chain_data
     S_p = state.S[:, list(Q_P)]
@@ -185,7 +185,7 @@ def _chain_terms(robot: Robot, state: State) -> tuple[np.ndarray, np.ndarray]:
     return M_p, S_p.T @ pin.rnea(model, data, state.q, state.v, state.a_drift)
 
 
-def _chain_jacobian_and_drift(robot: Robot, state: State) -> tuple[np.ndarray, np.ndarray]:
+def _chain_jacobian_and_drift(robot: RobotModel, state: State) -> tuple[np.ndarray, np.ndarray]:
     """J_p (4, 4) and J̇_p q̇_p (4,): planar velocity map and drift acceleration of r1, r2.
 
     Needs the joint Jacobians and forward kinematics of ``state`` in ``robot.data``.
@@ -199,7 +199,9 @@ def _chain_jacobian_and_drift(robot: Robot, state: State) -> tuple[np.ndarray, n
     return chain_jacobian_from(robot, state.S), drift
 
 
-def chain_dynamics(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def chain_dynamics(
+    robot: RobotModel, q9: ArrayLike, v9: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """M_p (4, 4) and c_p (4,) of eq. (6): the planar passive chain alone (links and tool).
 
     For q_p = [y, z, φ, q21], at the projection x = ψ = θ = 0 (and ẋ = ψ̇ = θ̇ = 0).
@@ -208,7 +210,9 @@ def chain_dynamics(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> tuple[np.ndarr
     return _chain_terms(robot, state)
 
 
-def chain_joint_forces(robot: Robot, q9: ArrayLike, v9: ArrayLike, qdd_p: ArrayLike) -> np.ndarray:
+def chain_joint_forces(
+    robot: RobotModel, q9: ArrayLike, v9: ArrayLike, qdd_p: ArrayLike
+) -> np.ndarray:
     """Eq. (7): [f_p1; f_p2] (4,) (N), the planar (y, z) forces the drones exert on the chain.
 
     Raises :class:`~flypar.errors.SingularityError` near a Type-2 singularity.
@@ -237,7 +241,7 @@ def rotation_inverse(q9: ArrayLike) -> np.ndarray:
     return R_inv
 
 
-def drone_coupling(robot: Robot, v9: ArrayLike, roll_accelerations: ArrayLike) -> np.ndarray:
+def drone_coupling(robot: RobotModel, v9: ArrayLike, roll_accelerations: ArrayLike) -> np.ndarray:
     """p = [p_1; p_2] (4,) of eq. (10): ``p_i = [−m_d d_i φ̇_i², m_d d_i φ̈_i]`` (N).
 
     ``roll_accelerations`` is [φ̈1, φ̈2] (rad/s²); the offsets are signed (d_1 = +d, d_2 = −d).
@@ -250,7 +254,7 @@ def drone_coupling(robot: Robot, v9: ArrayLike, roll_accelerations: ArrayLike) -
 
 
 def passive_chain_model(
-    robot: Robot, q9: ArrayLike, v9: ArrayLike
+    robot: RobotModel, q9: ArrayLike, v9: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
     """M_t (4, 4) and c_t (4,) of eq. (11): ``R_inv (Ψ f − p) = M_t q̈_p + c_t``.
 
@@ -266,7 +270,7 @@ def passive_chain_model(
     return M_t, c_t
 
 
-def _passive_chain(robot: Robot, q9: np.ndarray, v9: np.ndarray):
+def _passive_chain(robot: RobotModel, q9: np.ndarray, v9: np.ndarray):
     """M_t, c_t of eq. (11) and J_p of eq. (2) at a planar (q9, v9), unchecked."""
     state = evaluate_state(robot, q9, v9)
     J_p, drift = _chain_jacobian_and_drift(robot, state)
@@ -317,7 +321,7 @@ class TickTerms:
         return np.linalg.solve(self.J_p.T, b)
 
 
-def tick_terms(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> TickTerms:
+def tick_terms(robot: RobotModel, q9: ArrayLike, v9: ArrayLike) -> TickTerms:
     """The :class:`TickTerms` at the measured (q9, v9) (9,), from the functions above.
 
     No singularity check: the control loop stops a run at the singular band itself.
@@ -346,13 +350,13 @@ def tick_terms(robot: Robot, q9: ArrayLike, v9: ArrayLike) -> TickTerms:
 # ---------------------------------------------------------------------------
 # Out of the plane, paper §3.4 (eq. 18)
 # ---------------------------------------------------------------------------
-def total_mass(robot: Robot) -> float:
+def total_mass(robot: RobotModel) -> float:
     """m_t, the robot's total mass (kg), from Pinocchio's model."""
     return float(pin.computeTotalMass(robot.model))
 
 
 def center_of_mass(
-    robot: Robot, q9: ArrayLike, v9: ArrayLike | None = None
+    robot: RobotModel, q9: ArrayLike, v9: ArrayLike | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """The robot's CoM ``x_G`` (3,) (m) and its velocity (3,) (m/s; zeros without ``v9``)."""
     q9 = as_vector(q9, 9, "q9")
@@ -363,7 +367,7 @@ def center_of_mass(
 
 
 def lateral_acceleration(
-    robot: Robot, q9: ArrayLike, thrusts: ArrayLike, small_angle: bool = True
+    robot: RobotModel, q9: ArrayLike, thrusts: ArrayLike, small_angle: bool = True
 ) -> float:
     """ẍ_G (m/s²) of eq. (18): ``m_t ẍ_G = sin θ (cos φ1 f1z + cos φ2 f2z)``, for ψ = 0.
 

@@ -12,7 +12,8 @@ from ..validation import as_vector
 from .allocation import wrenches_to_rotor_forces
 from .dynamics import full_dynamics, passive_chain_model
 from .kinematics import chain_jacobian
-from .model import PHI1, PHI2, Q_P, Robot
+from .model import PHI1, PHI2, Q_P
+from .robot import Robot
 
 
 @dataclass(frozen=True)

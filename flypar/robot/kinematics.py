@@ -1,7 +1,8 @@
 """Kinematics of paper §2 from Pinocchio: joint positions, J (eq. 1), J_p (eq. 2), singularity.
 
-Every function takes a :class:`~flypar.robot.model.Robot` and the paper's coordinates
-``q9`` (9,); the matching :class:`~flypar.robot.model.Robot` methods call them.
+Every function takes the robot's model (:class:`~flypar.robot.model.RobotModel`) and the
+paper's coordinates ``q9`` (9,); the matching :class:`~flypar.robot.robot.Robot` methods
+call them.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from ..validation import as_vector
 from .coordinates import PSI, Q21, Q_P, THETA, X
 
 if TYPE_CHECKING:
-    from .model import Robot
+    from .model import RobotModel
 
 #: Default threshold on |sin q21| below which a configuration counts as singular (≈ 2.9°).
 SINGULARITY_THRESHOLD = 0.05
@@ -34,7 +35,7 @@ def planar_projection(q9: np.ndarray) -> np.ndarray:
     return projected
 
 
-def joint_positions(robot: Robot, q9: ArrayLike) -> dict[str, np.ndarray]:
+def joint_positions(robot: RobotModel, q9: ArrayLike) -> dict[str, np.ndarray]:
     """World positions (m, each (3,)): joints ① ``r1``, ② ``r2``, ③ ``r3``, CoMs ``G1``, ``G2``."""
     q = robot.to_pinocchio(q9)
     model, data = robot.model, robot.data
@@ -49,7 +50,7 @@ def joint_positions(robot: Robot, q9: ArrayLike) -> dict[str, np.ndarray]:
     return positions
 
 
-def drone_jacobian(robot: Robot, q9: ArrayLike) -> np.ndarray:
+def drone_jacobian(robot: RobotModel, q9: ArrayLike) -> np.ndarray:
     """J (12, 9) of eq. (1).
 
     Rows 0–5: drone 1's twist (linear, angular) at G1 in its body frame D1;
@@ -66,7 +67,7 @@ def drone_jacobian(robot: Robot, q9: ArrayLike) -> np.ndarray:
     return J
 
 
-def chain_jacobian(robot: Robot, q9: ArrayLike) -> np.ndarray:
+def chain_jacobian(robot: RobotModel, q9: ArrayLike) -> np.ndarray:
     """J_p (4, 4) of eq. (2): q̇_p = [ẏ, ż, φ̇, q̇21] → [ṙ1; ṙ2] (planar y, z components).
 
     Eq. (2) lives in the vertical plane: off the plane it is evaluated at the
@@ -77,7 +78,7 @@ def chain_jacobian(robot: Robot, q9: ArrayLike) -> np.ndarray:
     return chain_jacobian_from(robot, robot.velocity_map(planar, q))
 
 
-def chain_jacobian_from(robot: Robot, S: np.ndarray) -> np.ndarray:
+def chain_jacobian_from(robot: RobotModel, S: np.ndarray) -> np.ndarray:
     """J_p (4, 4) from the velocity map ``S`` (15, 9) of a planar state.
 
     Needs that state's joint Jacobians in ``robot.data`` (``velocity_map`` leaves them).

@@ -40,8 +40,9 @@ from numpy.typing import ArrayLike
 from ..validation import as_vector
 from .coordinates import PHI, PHI1, PHI2, PSI, Q21, Q_P, THETA
 from .equilibrium import HoverEquilibrium, hover_equilibrium
-from .model import default_configuration, load_robot
+from .model import default_configuration
 from .params import HECTOR_MESH_URI, RobotParams, example_robot_data_share
+from .robot import load_robot
 
 #: Names of the eight actuators, drone 1's rotors 1–4 then drone 2's: the plant's order.
 ACTUATORS = tuple(f"drone{i}_rotor{k}" for i in (1, 2) for k in (1, 2, 3, 4))

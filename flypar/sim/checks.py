@@ -21,7 +21,8 @@ import numpy as np
 from ..control.trajectory import Trajectory
 from ..errors import InputError, ParameterError, TrajectoryError
 from ..robot.kinematics import SINGULARITY_THRESHOLD
-from ..robot.model import Q_P, Robot
+from ..robot.model import Q_P
+from ..robot.robot import Robot
 
 #: Sampling period of the pre-run trajectory check (s).
 CHECK_PERIOD = 0.01

@@ -26,8 +26,9 @@ from ..errors import (
     SimulationError,
 )
 from ..robot.kinematics import SINGULARITY_THRESHOLD
-from ..robot.model import PHI1, PHI2, Q_P, Robot
+from ..robot.model import PHI1, PHI2, Q_P
 from ..robot.params import RobotParams
+from ..robot.robot import Robot
 from ..world.contact import Wall
 from ..world.disturbances import Disturbances, Wind, external_forces
 from ..world.sensors import Sensors

@@ -38,8 +38,9 @@ from ..engine import (
 from ..errors import (
     InputError,
 )
-from ..robot.model import Q_P, Robot, default_configuration, load_robot
+from ..robot.model import Q_P, default_configuration
 from ..robot.params import RobotParams
+from ..robot.robot import Robot, load_robot
 from ..world.contact import Wall, check_walls
 from ..world.disturbances import Disturbances, Wind
 from ..world.plant import Plant

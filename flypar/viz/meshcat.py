@@ -16,7 +16,7 @@ from ..robot.model import load_visual_model
 if TYPE_CHECKING:
     import pinocchio.visualize
 
-    from ..robot.model import Robot
+    from ..robot.robot import Robot
 
 
 def meshcat_visualizer(robot: Robot, viewer=None) -> pinocchio.visualize.MeshcatVisualizer:

@@ -13,7 +13,7 @@ from ..robot.model import PHI1, PHI2
 if TYPE_CHECKING:
     import matplotlib.axes
 
-    from ..robot.model import Robot
+    from ..robot.robot import Robot
 
 
 def draw_chain(
@@ -197,7 +197,7 @@ def figure_path(result, robot=None, magnification: float | None = None):
     largest of 1, 2, 5, 10, 20, … that draws the largest error within
     :data:`MAGNIFIED_SIZE` on the figure.
     """
-    from ..robot.model import load_robot
+    from ..robot.robot import load_robot
 
     robot = robot or load_robot(result.params)
     fig, (ax, zoom) = _figure(ncols=2, figsize=(11, 4.6), width_ratios=(1.6, 1.0))
@@ -281,7 +281,7 @@ def _push_wall(result):
 
 def figure_push_path(result, robot=None):
     """The push: the tool's path and the robot at each phase, the block, and a zoom on the slide."""
-    from ..robot.model import load_robot
+    from ..robot.robot import load_robot
 
     robot = robot or load_robot(result.params)
     wall = _push_wall(result)

@@ -80,7 +80,7 @@ def record(result, robot=None, fps: float = FPS) -> list[dict]:
     from meshcat.animation import Animation
 
     from ..robot.kinematics import joint_positions
-    from ..robot.model import load_robot
+    from ..robot.robot import load_robot
     from .meshcat import meshcat_visualizer
 
     robot = robot or load_robot(result.params)

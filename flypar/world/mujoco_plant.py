@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 from ..errors import InputError, ResourceError, SimulationError
 from ..robot.allocation import Mixer, Saturation
 from ..robot.mjcf import mjcf_string, q9_to_qpos, qpos_to_q9, qvel_to_v9, v9_to_qvel
-from ..robot.model import Robot
+from ..robot.robot import Robot
 from ..validation import as_vector
 from .contact import check_walls, contact_force
 from .disturbances import RotorLag

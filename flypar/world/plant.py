@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import InputError, SimulationError
 from ..robot.allocation import Mixer, Saturation
-from ..robot.model import Robot
+from ..robot.robot import Robot
 from ..validation import as_vector
 from .contact import check_walls, contact_force
 from .disturbances import EXTERNAL_FORCE_POINTS, RotorLag

@@ -1,4 +1,4 @@
-// Mirrors flypar/robot/model.py: Robot.__init__, to_pinocchio, close_loop, from_pinocchio,
+// Mirrors flypar/robot/model.py: RobotModel.__init__, to_pinocchio, close_loop, from_pinocchio,
 // unchecked_residual.
 #include "robot/model.hpp"
 

@@ -1,6 +1,6 @@
 // The robot in Pinocchio: loading, the loop constraint and the paper's coordinates.
-// Mirrors flypar/robot/model.py (Robot, Robot.to_pinocchio, Robot.close_loop,
-// Robot.from_pinocchio, Robot.unchecked_residual).
+// Mirrors flypar/robot/model.py (RobotModel, RobotModel.to_pinocchio, RobotModel.close_loop,
+// RobotModel.from_pinocchio, RobotModel.unchecked_residual).
 #pragma once
 
 #include <memory>
