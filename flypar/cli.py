@@ -518,8 +518,9 @@ def _cmd_capability(args: argparse.Namespace) -> int:
     import math
 
     from .errors import ParameterError
-    from .robot.capability import DIRECTIONS, capability_figure, force_capability
+    from .robot.capability import force_capability
     from .robot.robot import load_robot
+    from .studies.capability_map import DIRECTIONS, capability_figure
 
     robot = load_robot(_load_params(args))
     q_p = [0.0, 1.5, math.radians(args.phi), math.radians(args.q21)]

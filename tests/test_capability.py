@@ -8,7 +8,8 @@ import pytest
 
 import flypar
 from flypar.cli import main
-from flypar.robot.capability import _map_axis, capability_figure, check_angle_deg
+from flypar.robot.capability import check_angle_deg
+from flypar.studies.capability_map import _map_axis, capability_figure
 from flypar.world.contact import Wall
 
 
