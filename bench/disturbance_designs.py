@@ -50,11 +50,11 @@ class IntegralCascade(CascadeController):
 def _run(job):
     name, design = job
     if design == "integral":
-        flypar.sim.scenarios.CascadeController = IntegralCascade
+        flypar.sim.parts.CascadeController = IntegralCascade
         try:
             row = run_case(name, disturbance_observer=False, engine="python")  # a Python variant
         finally:
-            flypar.sim.scenarios.CascadeController = CascadeController
+            flypar.sim.parts.CascadeController = CascadeController
     else:
         row = run_case(name, disturbance_observer=(design == "estimation"))
     row.pop("summary")

@@ -61,7 +61,7 @@ def test_disturbance_designs_integral_cascade_flies(monkeypatch):
     options = {"duration": 0.05, "disturbance_observer": False, "engine": "python"}
     plain = flypar.simulate("square", **options)
     integral = disturbance_designs.IntegralCascade
-    monkeypatch.setattr(flypar.sim.scenarios, "CascadeController", integral)
+    monkeypatch.setattr(flypar.sim.parts, "CascadeController", integral)
     result = flypar.simulate("square", **options)
     assert len(result.t) == 51 and result.summary["effector_error_mm"]["max"] < 5.0
     assert not np.array_equal(result.rotor_forces_commanded, plain.rotor_forces_commanded)

@@ -46,7 +46,7 @@ def no_simulation(monkeypatch):
         def __init__(self, *args, **kwargs):
             raise AssertionError("the run started: the refusal came too late")
 
-    monkeypatch.setattr(flypar.sim.scenarios, "Plant", NoPlant)
+    monkeypatch.setattr(flypar.sim.parts, "Plant", NoPlant)
 
 
 def _link_length(robot: flypar.Robot) -> float:

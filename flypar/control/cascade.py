@@ -228,6 +228,17 @@ class ControlOutput:
     estimated from ``b``); ``None`` out of contact."""
 
 
+def model_acceleration(terms, mixer: Mixer, rotor_forces: np.ndarray, F=None) -> np.ndarray:
+    """The model's q̈9 (9,) (eq. 15) at a tick's ``terms`` under ``rotor_forces`` (8,) (N),
+    clipped to the rotor limits, and the tool force ``F`` (3,) (N, world) if known: the
+    state estimator's prediction."""
+    wrench = mixer.wrenches(mixer.clip(rotor_forces)[0])
+    generalized = terms.J_f.T @ wrench[:, 2] + terms.J_tau.T @ wrench[:, 3:].ravel()
+    if F is not None:
+        generalized[:3] += F
+    return terms.solve_M(generalized - terms.c)
+
+
 class CascadeController:
     """The cascade of paper §4 for one robot; call :meth:`step` once per control period."""
 
@@ -448,8 +459,4 @@ class CascadeController:
         return self._prediction(self._terms, rotor_forces, self._tool_force)
 
     def _prediction(self, terms, rotor_forces, F):
-        wrench = self.mixer.wrenches(self.mixer.clip(rotor_forces)[0])
-        generalized = terms.J_f.T @ wrench[:, 2] + terms.J_tau.T @ wrench[:, 3:].ravel()
-        if F is not None:
-            generalized[:3] += F
-        return terms.solve_M(generalized - terms.c)
+        return model_acceleration(terms, self.mixer, rotor_forces, F)

@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import InputError
 from ..validation import as_vector
+from .trajectory_template import TrajectoryTemplate
 
 #: The default square (docs/model.md): corners (Δy, Δz, φ, q21) relative to the start
 #: position, angles in deg.
@@ -41,7 +42,7 @@ def smooth_step(tau: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class Trajectory(TrajectoryTemplate):
     """Piecewise rest-to-rest motion through ``waypoints`` (n, 4), one edge per ``durations``.
 
     Before ``start`` and after the last edge the first/last waypoint is held.

@@ -1,7 +1,8 @@
 """One run: its options, the loop at 1 kHz, its scenarios, its result and summary, the checks.
 
-``options`` (what a run was asked) → ``checks`` (refused before it starts) →
-``scenarios`` (:func:`build_loop`, :func:`simulate`: the parts of a run assembled) →
+``options`` (what a run was asked) → ``checks`` (refused before it starts) → ``parts``
+(:class:`Run` from a :class:`Task`, a :class:`Vehicle`, a :class:`World` and the
+sensors) → ``scenarios`` (:func:`simulate`, :func:`build_loop`: the same by keywords) →
 ``loop`` (:class:`SimulationLoop`, :class:`CompiledLoop`: one control period a step) →
 ``log``, ``result`` (:class:`Result`, saved by ``output``'s rules) → ``summary``.
 """
@@ -10,8 +11,9 @@ from ..errors import SimulationError
 from .log import LOG_COLUMNS
 from .loop import CompiledLoop, SimulationLoop
 from .options import SCENARIOS, SimulationOptions, check_noise
+from .parts import Follow, Push, Run, Square, Stabilise, Task, Vehicle, World
 from .result import Result
-from .scenarios import build_loop, make_trajectory, simulate
+from .scenarios import build_loop, run_from, simulate
 from .summary import failure_cause, push_summary, rotor_name, summarize, summary_table
 
 __all__ = [
@@ -22,10 +24,18 @@ __all__ = [
     "SimulationError",
     "SimulationLoop",
     "SimulationOptions",
+    "Follow",
+    "Push",
+    "Run",
+    "Square",
+    "Stabilise",
+    "Task",
+    "Vehicle",
+    "World",
     "build_loop",
+    "run_from",
     "check_noise",
     "failure_cause",
-    "make_trajectory",
     "push_summary",
     "rotor_name",
     "simulate",

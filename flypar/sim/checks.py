@@ -109,34 +109,34 @@ def check_trajectory(
     TrajectoryError
         Naming the time, the offending value and its unit.
     """
-    for k, point in enumerate(trajectory.waypoints):
+    points, when, what = _key_points(trajectory, duration)
+    for k, point in enumerate(points):
         for index in (2, 3):
             angle = float(point[index])
             if abs(angle) > math.pi:
                 raise TrajectoryError(
-                    f"waypoint {k} has {_NAMES[index]} = {angle:g} rad, outside [−π, π]: angles "
+                    f"{what} {k} has {_NAMES[index]} = {angle:g} rad, outside [−π, π]: angles "
                     f"are in radians (did you mean {math.radians(angle):.4g} rad = {angle:g}°?)",
-                    float(trajectory.waypoint_times[k]),
+                    float(when[k]),
                     angle,
                 )
     if start_q_p is not None:
-        delta = trajectory.waypoints[0] - start_q_p
+        delta = points[0] - start_q_p
         tol = np.array([START_TOLERANCE[0]] * 2 + [START_TOLERANCE[1]] * 2)
         far = np.flatnonzero(np.abs(delta) > tol)
         if far.size:
             i = int(far[0])
             unit = "m" if i < 2 else "rad"
             raise TrajectoryError(
-                f"the first waypoint has {_NAMES[i]} = {trajectory.waypoints[0, i]:.4g} {unit}, "
+                f"the first {what} has {_NAMES[i]} = {points[0, i]:.4g} {unit}, "
                 f"{abs(delta[i]):.4g} {unit} from the start pose's {start_q_p[i]:.4g} {unit} "
                 f"(at most {tol[i]:g} {unit}): a trajectory starts where the robot is",
-                trajectory.start,
-                float(trajectory.waypoints[0, i]),
+                float(when[0]),
+                float(points[0, i]),
             )
     times = np.arange(0.0, duration + 0.5 * CHECK_PERIOD, CHECK_PERIOD)
     if trajectory.moves:
-        corners = trajectory.waypoint_times
-        times = np.union1d(times, corners[corners <= duration])
+        times = np.union1d(times, when[when <= duration])
     clearance = 2.0 * robot.params.arm_length
     q9 = np.zeros(9)
     desired = trajectory.evaluate(times)[0]
@@ -159,6 +159,26 @@ def check_trajectory(
                 float(t),
                 distance,
             )
+
+
+#: Sampling period (s) of a trajectory without waypoints, for the checks at its key poses.
+KEY_POSE_PERIOD = 0.1
+
+
+def _key_points(trajectory, duration: float) -> tuple[np.ndarray, np.ndarray, str]:
+    """The poses (n, 4) the checks hold a trajectory to, when it reaches them (n,) (s), and
+    what they are called: a :class:`Trajectory`'s waypoints, or any other's samples every
+    :data:`KEY_POSE_PERIOD` s over [0, ``duration``]."""
+    if isinstance(trajectory, Trajectory):
+        return trajectory.waypoints, trajectory.waypoint_times, "waypoint"
+    times = np.arange(0.0, duration + 0.5 * KEY_POSE_PERIOD, KEY_POSE_PERIOD)
+    return np.asarray(trajectory.evaluate(times)[0], dtype=float), times, "sample"
+
+
+def key_poses(trajectory, duration: float) -> np.ndarray:
+    """The poses (n, 4) at which the rotors must hold the robot up (:func:`check_flyable`):
+    a :class:`Trajectory`'s waypoints, or any other's samples (:data:`KEY_POSE_PERIOD`)."""
+    return _key_points(trajectory, duration)[0]
 
 
 def summary_window(

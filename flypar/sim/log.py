@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 #: Columns of the log, in the order of ``Result.arrays()``: name → (shape per tick, unit, meaning).
 LOG_COLUMNS = {
     "t": ((), "s", "time of the tick"),
@@ -54,3 +56,14 @@ LOG_COLUMNS = {
     "drone_rates": ((2,), "rad/s", "true drone roll rates φ̇1, φ̇2"),
     "loop_residual": ((), "m, rad", "loop-closure residual of the plant"),
 }
+
+
+def new_log(n: int) -> dict[str, np.ndarray]:
+    """The log of a run of ``n + 1`` ticks: every column of :data:`LOG_COLUMNS`, zeros."""
+    log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
+    log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
+    log["in_contact"] = np.zeros(n + 1, dtype=bool)
+    return log
+
+
+__all__ = ["LOG_COLUMNS", "new_log"]

@@ -54,6 +54,8 @@ class _Loop:
     wind: Wind | None
     walls: tuple[Wall, ...] = ()
     task: PushTask | None = None
+    forces: object | None = None
+    """A disturbance of one's own: ``forces(t, q9, v9) → (3, 3)`` (N), or None."""
     measurements: deque = field(init=False)
     """The last ``measurement_delay + 1`` measurements, oldest first."""
 
@@ -280,7 +282,11 @@ class SimulationLoop:
         k, plant, loop, log = self.k, self.plant, self.parts, self.log
         failure = None
         clipped_before = len(plant.saturations)
-        external = external_forces(loop.disturbances, k * self.options.dt, loop.wind)
+        t = k * self.options.dt
+        external = external_forces(loop.disturbances, t, loop.wind)
+        if loop.forces is not None:  # a disturbance of one's own, at the plant's state
+            own = _forces_of(loop.forces, t, *plant.paper_state())
+            external = own if external is None else external + own
         try:
             plant.step(rotor_forces, external_forces=external)
         except SimulationError as exc:  # NaN state, loop opened
@@ -417,6 +423,18 @@ class CompiledLoop(SimulationLoop):
         rows, reason, message, value = self._kernel.failure
         if rows >= 0:
             self.failure = _failure(rows, reason, message, value, self.options)
+
+
+def _forces_of(forces, t: float, q9: np.ndarray, v9: np.ndarray) -> np.ndarray:
+    """The (3, 3) forces (N) a disturbance of one's own gives at ``t``, checked."""
+    value = np.asarray(forces(t, q9.copy(), v9.copy()), dtype=float)
+    if value.shape != (3, 3) or not np.all(np.isfinite(value)):
+        raise InputError(
+            f"at t = {t:.3f} s the disturbance gave {value.shape} forces"
+            + ("" if value.shape != (3, 3) else " with NaN or inf")
+            + ": it must give finite (3, 3) forces (N) on the tool and the drones' CoMs"
+        )
+    return value
 
 
 def _kernel_task(task: PushTask):

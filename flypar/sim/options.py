@@ -62,22 +62,27 @@ class SimulationOptions:
     """Who computed the loop: the compiled engine or the Python reference (:mod:`flypar.engine`)."""
 
 
-def _check_options(o: SimulationOptions) -> None:
-    if o.scenario not in SCENARIOS:
-        raise InputError(f"unknown scenario {o.scenario!r}; choose one of {SCENARIOS}")
-    for name in ("t_e", "dt"):
-        value = getattr(o, name)
-        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-            raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
-    if o.duration is not None and not (np.isfinite(o.duration) and o.duration > 0):
-        raise InputError(f"duration must be a positive number of seconds, got {o.duration!r}")
-    if not (np.isfinite(o.divergence_bound) and o.divergence_bound > 0):
-        raise InputError(
-            f"divergence_bound must be a positive length (m), got {o.divergence_bound!r}"
-        )
-    check_noise(o.noise)
-    if isinstance(o.seed, bool) or not isinstance(o.seed, (int, np.integer)):
-        raise InputError(f"seed must be an integer, got {o.seed!r}")
+def check_seconds(name: str, value: float) -> float:
+    """``value`` if it is a positive, finite time (s); else an InputError naming ``name``."""
+    if isinstance(value, bool) or not (
+        isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0
+    ):
+        raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
+    return float(value)
+
+
+def check_bound(value: float) -> float:
+    """``value`` if it is a positive divergence bound (m)."""
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+        raise InputError(f"divergence_bound must be a positive length (m), got {value!r}")
+    return float(value)
+
+
+def check_seed(seed: int) -> int:
+    """``seed`` if it is an integer (the noise generator's)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise InputError(f"seed must be an integer, got {seed!r}")
+    return int(seed)
 
 
 def check_noise(noise: float) -> float:

@@ -1,90 +1,35 @@
-"""The closed loop of paper §5: plant, sensors and the cascade at 1 kHz, and its scenarios.
+"""The scenarios of paper §5 and the push, by name: the keyword shortcuts of a run.
 
-``simulate("stabilise")`` (§5.2) starts from the default unstable pose (docs/model.md) with level
-drones and holds q_p^d at the start values; ``simulate("square")`` (§5.3) does
-the same for ``SQUARE_START`` = 3 s, then runs the square, ``t_e`` seconds per
-edge. Each control period the sensors measure the plant, the controller computes
-the rotor forces from the measurement only, and the plant advances ``dt`` with
-those forces held (zero-order hold).
-
-The plant may be another robot than the controller's model (``plant_params``) and
-may be disturbed (:class:`~flypar.world.disturbances.Disturbances`: rotor lag, a force
-at the tool, wind on the drones, a measurement delay); the state estimator's
-disturbance estimation (on by default) lets the controller cancel what its model
-does not explain.
+``simulate("stabilise")`` (§5.2) starts from the default unstable pose (docs/model.md)
+with level drones and holds q_p^d at the start values; ``simulate("square")`` (§5.3)
+does the same for ``SQUARE_START`` = 3 s, then runs the square, ``t_e`` seconds per
+edge; ``simulate("push")`` presses on a wall (docs/interaction.md). Each keyword of
+:func:`simulate` is a shortcut for a part of a :class:`~flypar.sim.parts.Run`
+(:func:`run_from` builds it); :func:`build_loop` builds the run's loop to step it.
 """
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
-import numpy as np
-
-from ..control.cascade import (
-    CascadeController,
-    ControllerSettings,
-    Gains,
-)
-from ..control.estimator import EstimatorSettings, StateEstimator
-from ..control.interaction import PushPlan, PushTask, push_wall
-from ..control.trajectory import SQUARE_START, Trajectory, hold, square
-from ..engine import (
-    CompiledController,
-    CompiledEstimator,
-    CompiledPlant,
-    check_engine,
-)
-from ..errors import (
-    InputError,
-)
-from ..robot.model import Q_P, default_configuration
+from ..control.cascade import ControllerSettings, Gains
+from ..control.custom import is_custom
+from ..control.estimator import EstimatorSettings
+from ..control.interaction import PushPlan, push_wall
+from ..control.trajectory import Trajectory
+from ..errors import InputError
 from ..robot.params import RobotParams
-from ..robot.robot import Robot, load_robot
+from ..robot.robot import Robot
 from ..world.contact import Wall, check_walls
-from ..world.disturbances import Disturbances, Wind
-from ..world.plant import Plant
-from ..world.sensors import ENCODER_COUNTS, Sensors, SensorSettings
-from .checks import (
-    check_clearance,
-    check_flyable,
-    check_push,
-    check_start_clear,
-    check_trajectory,
-    planned_poses,
-    summary_window,
-)
-from .log import LOG_COLUMNS
-from .loop import CompiledLoop, SimulationLoop, _Loop
-from .options import (
-    _ALIASES,
-    DIVERGENCE_BOUND,
-    PLANTS,
-    SQUARE_TAIL,
-    STABILISE_DURATION,
-    SimulationOptions,
-    _check_options,
-)
-from .result import Result, _resolve_params
-
-
-def _resolve_run(
-    options: SimulationOptions, trajectory: Trajectory, window: tuple[float, float] | None
-) -> SimulationOptions:
-    """``options`` with the run's duration fixed and the requested window checked."""
-    duration = options.duration
-    if duration is None:
-        duration = trajectory.end + SQUARE_TAIL if trajectory.moves else STABILISE_DURATION
-    summary_window(trajectory, duration, window)  # refuses a malformed window before the run
-    return replace(options, duration=float(duration), requested_window=window)
-
-
-def make_trajectory(options: SimulationOptions, start_q9: np.ndarray) -> Trajectory:
-    """The desired q_p of a scenario starting at ``start_q9``."""
-    q_p = start_q9[list(Q_P)]
-    if options.scenario == "square":
-        return square(q_p, options.t_e, SQUARE_START)
-    return hold(q_p)
+from ..world.disturbances import Disturbances
+from ..world.sensors import ENCODER_COUNTS, SensorSettings
+from .loop import SimulationLoop
+from .options import _ALIASES, DIVERGENCE_BOUND, SCENARIOS, SimulationOptions
+from .parts import Follow, Push, Run, Square, Stabilise, Task, Vehicle, World
+from .result import Result
 
 
 def simulate(
@@ -98,11 +43,11 @@ def simulate(
     perturbation_compensation: bool = True,
     encoder_counts: int | None = ENCODER_COUNTS,
     gains: Gains | None = None,
-    controller: ControllerSettings | None = None,
+    controller: ControllerSettings | object | None = None,
     sensors: SensorSettings | None = None,
     estimator: EstimatorSettings | None = None,
     robot: Robot | None = None,
-    trajectory: Trajectory | None = None,
+    trajectory: Trajectory | object | None = None,
     divergence_bound: float = DIVERGENCE_BOUND,
     window: tuple[float, float] | None = None,
     plant_params: RobotParams | str | Path | None = None,
@@ -114,9 +59,19 @@ def simulate(
     push: PushPlan | None = None,
     plant: str = "pinocchio",
     engine: str = "compiled",
+    forces: object | None = None,
     progress: bool = False,
 ) -> Result:
     """Run one of the paper's closed-loop experiments, or the push on a wall.
+
+    The keywords are shortcuts for the parts of a :class:`~flypar.sim.parts.Run`
+    (``simulate(...)`` is ``run_from(...).simulate()``): a :class:`Task` (``scenario``,
+    ``t_e``, ``duration``, ``window``, ``trajectory``, ``push``, ``force``), a
+    :class:`Vehicle` (``params``, ``robot``, ``gains``, ``controller``, ``mode``,
+    ``perturbation_compensation``, ``estimator``, ``disturbance_observer``), a
+    :class:`World` (``plant``, ``plant_params``, ``disturbances``, ``environment``,
+    ``forces``) and the :class:`SensorSettings` (``noise``, ``seed``,
+    ``encoder_counts``, ``sensors``).
 
     Parameters
     ----------
@@ -138,14 +93,17 @@ def simulate(
     encoder_counts : int or None
         Encoder resolution (counts per turn) of the three joints; ``None`` for none.
     gains, controller, sensors, estimator :
-        Override the controller's gains, the whole controller settings, the
-        sensor settings (``sensors`` wins over ``noise``, ``seed``, ``encoder_counts``)
-        or the state estimator's tuning.
+        Override the controller's gains, the whole controller settings (or give a
+        controller of one's own: an object with ``step(t, q9, v9, reference)``,
+        :mod:`flypar.control.controller_template`), the sensor settings (``sensors``
+        wins over ``noise``, ``seed``, ``encoder_counts``) or the state estimator's tuning.
     robot : Robot, optional
         An already loaded robot (its parameters win over ``params``).
     trajectory : Trajectory, optional
-        A desired q_p of your own instead of the scenario's (m, rad); its first
-        waypoint must be the start pose (:func:`flypar.default_configuration`).
+        A desired q_p of your own instead of the scenario's (m, rad): a
+        :class:`~flypar.Trajectory` or any object of its shape
+        (:mod:`flypar.control.trajectory_template`); it must start at the start pose
+        (:func:`flypar.default_configuration`).
     divergence_bound : float
         Effector tracking error (m) beyond which the run is stopped as diverged.
     window : (float, float), optional
@@ -177,6 +135,9 @@ def simulate(
         Who computes the loop: the compiled engine (:mod:`flypar.engine`, C++ on
         Pinocchio's C++ API, the default) or the readable Python reference
         (:mod:`flypar.control`, :mod:`flypar.world.plant`). The tests hold them equal.
+    forces : object with ``forces(t, q9, v9)``, or a function ``f(t, q9, v9)``, optional
+        A disturbance of one's own: world forces (3, 3) (N) on the tool and the drones'
+        CoMs at the plant's state (:mod:`flypar.world.disturbance_template`).
     progress : bool
         Show a progress bar.
 
@@ -203,66 +164,33 @@ def simulate(
         If the run diverges (NaN, loop opened, tracking error above ``divergence_bound``,
         chain in the singular band); its ``result`` holds the log up to then.
     """
-    loop = build_loop(
-        scenario,
-        params=params,
-        t_e=t_e,
-        noise=noise,
-        seed=seed,
-        duration=duration,
-        perturbation_compensation=perturbation_compensation,
-        encoder_counts=encoder_counts,
-        gains=gains,
-        controller=controller,
-        sensors=sensors,
-        estimator=estimator,
-        robot=robot,
-        trajectory=trajectory,
-        divergence_bound=divergence_bound,
-        window=window,
-        plant_params=plant_params,
-        disturbances=disturbances,
-        disturbance_observer=disturbance_observer,
-        environment=environment,
-        force=force,
-        mode=mode,
-        push=push,
-        plant=plant,
-        engine=engine,
+    options = dict(locals())  # the keywords above, as given
+    progress = options.pop("progress")
+    return run_from(**options).simulate(progress)
+
+
+def run_from(scenario: str = "square", **options) -> Run:
+    """The :class:`~flypar.sim.parts.Run` that :func:`simulate`'s keywords describe.
+
+    Takes every keyword of :func:`simulate` (but ``progress``); refuses an unknown one
+    by name, with the valid ones.
+    """
+    options.pop("progress", None)
+    o = _keywords(scenario, options)
+    return Run(
+        task=_task(o),
+        vehicle=_vehicle(o),
+        world=_world(o),
+        sensors=o.sensors
+        or SensorSettings(
+            noise=o.noise, encoder_counts=None if o.noise == 0 else o.encoder_counts, seed=o.seed
+        ),
+        engine=o.engine,
+        divergence_bound=o.divergence_bound,
     )
-    loop.run(progress=progress)
-    return loop.result()
 
 
-def build_loop(
-    scenario: str = "square",
-    *,
-    params: RobotParams | str | Path | None = None,
-    t_e: float = 3.0,
-    noise: float = 1e-3,
-    seed: int = 0,
-    duration: float | None = None,
-    perturbation_compensation: bool = True,
-    encoder_counts: int | None = ENCODER_COUNTS,
-    gains: Gains | None = None,
-    controller: ControllerSettings | None = None,
-    sensors: SensorSettings | None = None,
-    estimator: EstimatorSettings | None = None,
-    robot: Robot | None = None,
-    trajectory: Trajectory | None = None,
-    divergence_bound: float = DIVERGENCE_BOUND,
-    window: tuple[float, float] | None = None,
-    plant_params: RobotParams | str | Path | None = None,
-    disturbances: Disturbances | None = None,
-    disturbance_observer: bool | None = None,
-    environment: Wall | list[Wall] | tuple[Wall, ...] | None = None,
-    force: float | None = None,
-    mode: str | None = None,
-    push: PushPlan | None = None,
-    plant: str = "pinocchio",
-    engine: str = "compiled",
-    stepwise: bool = False,
-) -> SimulationLoop:
+def build_loop(scenario: str = "square", *, stepwise: bool = False, **options) -> SimulationLoop:
     """Check the options and build the loop of a run, ready to step: :func:`simulate`'s first half.
 
     Takes every keyword of :func:`simulate` (but ``progress``, an option of
@@ -272,7 +200,8 @@ def build_loop(
     :class:`Result` (or raises the :class:`~flypar.errors.DivergenceError` that
     :func:`simulate` raises); ``loop.k`` is the next tick, ``loop.log`` the log
     filled so far, ``loop.done`` whether the run has ended. ``simulate(...)`` is
-    ``loop = build_loop(...); loop.run(); loop.result()``.
+    ``loop = build_loop(...); loop.run(); loop.result()``; the same from parts:
+    ``Run(...).loop()``.
 
     Parameters
     ----------
@@ -293,148 +222,85 @@ def build_loop(
     >>> loop.k, loop.result().summary["duration_s"]
     (11, 0.01)
     """
-    scenario = _ALIASES.get(scenario, scenario)
-    if plant not in PLANTS:
-        raise InputError(f"unknown plant {plant!r}; choose one of {PLANTS}")
-    check_engine(engine)
-    if disturbances is None:
-        disturbances = Disturbances()
-    elif not isinstance(disturbances, Disturbances):
+    return run_from(scenario, **options).loop(stepwise)
+
+
+#: The keywords of :func:`simulate` a run takes (all but ``progress``).
+KEYWORDS = tuple(name for name in inspect.signature(simulate).parameters if name != "progress")
+
+
+def _keywords(scenario: str, options: dict) -> SimpleNamespace:
+    """Every keyword of :func:`simulate`, its default where not given; an unknown one refused."""
+    unknown = [name for name in options if name not in KEYWORDS]
+    if unknown:
         raise InputError(
-            f"disturbances must be a flypar.Disturbances, got {type(disturbances).__name__}"
+            f"unknown option {unknown[0]!r}; the options are {', '.join(KEYWORDS[1:])}"
         )
-    estimator_settings = estimator or EstimatorSettings()
-    if disturbance_observer is not None:
-        if not isinstance(disturbance_observer, bool):
+    bound = inspect.signature(simulate).bind(scenario, **options)
+    bound.apply_defaults()
+    o = SimpleNamespace(**bound.arguments)
+    o.scenario = _ALIASES.get(o.scenario, o.scenario)
+    if o.scenario not in SCENARIOS:
+        raise InputError(f"unknown scenario {o.scenario!r}; choose one of {SCENARIOS}")
+    return o
+
+
+def _task(o: SimpleNamespace) -> Task:
+    """What the run does: the scenario, or a trajectory of one's own, or the push."""
+    if o.scenario == "push":
+        if o.trajectory is not None:
+            raise InputError("the push scenario plans its own motion: give push=, not trajectory=")
+        plan = o.push or PushPlan()
+        if o.force is not None:
+            plan = replace(plan, force=o.force)
+        return Push(plan=plan, duration=o.duration, window=o.window)
+    if o.push is not None or o.force is not None:
+        raise InputError(f"force and push are options of the push scenario, not of {o.scenario!r}")
+    if o.trajectory is not None:
+        return Follow(o.trajectory, o.scenario, duration=o.duration, window=o.window)
+    if o.scenario == "square":
+        return Square(o.t_e, duration=o.duration, window=o.window)
+    return Stabilise(duration=o.duration, window=o.window)
+
+
+def _vehicle(o: SimpleNamespace) -> Vehicle:
+    """What flies: the controller's model, its controller (settings) and estimator."""
+    estimator = o.estimator or EstimatorSettings()
+    if o.disturbance_observer is not None:
+        if not isinstance(o.disturbance_observer, bool):
             raise InputError(
-                f"disturbance_observer must be True or False, got {disturbance_observer!r}"
+                f"disturbance_observer must be True or False, got {o.disturbance_observer!r}"
             )
-        estimator_settings = replace(
-            estimator_settings, disturbance_estimation=disturbance_observer
-        )
-    if noise == 0:
-        encoder_counts = None
-    settings = controller or ControllerSettings(
-        gains=gains or Gains(),
-        perturbation_compensation=perturbation_compensation,
+        estimator = replace(estimator, disturbance_estimation=o.disturbance_observer)
+    if is_custom(o.controller):
+        return Vehicle(o.params, o.controller, estimator, o.robot)
+    settings = o.controller or ControllerSettings(
+        gains=o.gains or Gains(),
+        perturbation_compensation=o.perturbation_compensation,
         dt=SimulationOptions.dt,
     )
-    if mode is not None:
-        settings = replace(settings, interaction=replace(settings.interaction, mode=mode))
-    if scenario == "push" and controller is None:  # at the robot's limits: keep the attitude
+    if o.mode is not None:
+        settings = replace(settings, interaction=replace(settings.interaction, mode=o.mode))
+    if o.scenario == "push" and o.controller is None:  # at the robot's limits: keep the attitude
         settings = replace(settings, keep_torques=True)
-    if environment is None and scenario == "push":
+    return Vehicle(o.params, settings, estimator, o.robot)
+
+
+def _world(o: SimpleNamespace) -> World:
+    """What the world does: the plant, its robot, disturbances, walls, forces of one's own."""
+    environment = o.environment
+    if environment is None and o.scenario == "push":
         environment = push_wall()
     walls = check_walls(environment)
-    if scenario == "push":
-        push = push or PushPlan()
-        if force is not None:
-            push = replace(push, force=force)
-        if not walls:
-            raise InputError("the push scenario needs a wall: give environment=[flypar.Wall(...)]")
-    elif push is not None or force is not None:
-        raise InputError(f"force and push are options of the push scenario, not of {scenario!r}")
-    sensor_settings = sensors or SensorSettings(
-        noise=noise, encoder_counts=encoder_counts, seed=seed
-    )
-    options = SimulationOptions(
-        scenario,
-        t_e,
-        noise,
-        seed,
-        duration,
-        perturbation_compensation,
-        encoder_counts,
-        divergence_bound=divergence_bound,
-        disturbance_observer=estimator_settings.disturbance_estimation,
-        disturbances=disturbances,
-        environment=walls,
-        push=push,
-        interaction_mode=settings.interaction.mode,
-        force_sensor=sensor_settings.force_sensor,
-        plant=plant,
-        engine=engine,
-    )
-    _check_options(options)
-    if robot is None:
-        robot = load_robot(_resolve_params(params))
-    plant_robot = robot
-    if plant_params is not None:
-        plant_params = _resolve_params(plant_params, "plant_params")
-        if plant_params != robot.params:
-            plant_robot = load_robot(plant_params)
-    different_plant = None if plant_robot is robot else plant_robot.params
-    start_q9 = default_configuration()
-    task = None
-    if push is not None:
-        if trajectory is not None:
-            raise InputError("the push scenario plans its own motion: give push=, not trajectory=")
-        task = PushTask(push, walls[0], start_q9[list(Q_P)], sensor_settings.force_sensor)
-        trajectory = task.reconfigure
-        if duration is None:  # the longest the run may take; it ends after the tail
-            duration = push.nominal_duration() + push.approach_limit / push.approach_speed
-        options = replace(options, duration=float(duration), requested_window=window)
-        if window is not None:
-            summary_window(trajectory, options.duration, window)
-    elif trajectory is None:
-        trajectory = make_trajectory(options, start_q9)
-    elif not isinstance(trajectory, Trajectory):
-        raise InputError(f"trajectory must be a flypar.Trajectory, got {type(trajectory).__name__}")
-    if task is None:
-        options = _resolve_run(options, trajectory, window)
-        check_trajectory(robot, trajectory, options.duration, start_q9[list(Q_P)])
-        poses = np.vstack([start_q9[list(Q_P)], trajectory.waypoints])
-    else:
-        check_trajectory(robot, trajectory, trajectory.end, start_q9[list(Q_P)])
-        poses = np.vstack([start_q9[list(Q_P)], trajectory.waypoints])
-    check_flyable(robot, poses)
-    if different_plant is not None:
-        check_flyable(plant_robot, poses)
-    if walls:
-        check_start_clear(robot, start_q9, walls)
-        if task is not None:
-            check_push(robot, task)
-        else:
-            check_clearance(robot, planned_poses(trajectory, options.duration), walls)
-    compiled = engine == "compiled"
-    if options.plant == "mujoco":
-        from ..world.mujoco_plant import MujocoPlant
-
-        plant_class = MujocoPlant
-    else:
-        plant_class = CompiledPlant if compiled else Plant
-    plant = plant_class(
-        plant_robot,
-        dt=options.dt,
-        rotor_time_constant=disturbances.rotor_time_constant,
-        environment=walls,
-    )
-    plant.reset(start_q9)
-    parts = _Loop(
-        Sensors(sensor_settings),
-        (CompiledEstimator if compiled else StateEstimator)(
-            sensor_settings, options.dt, estimator_settings
-        ),
-        (CompiledController if compiled else CascadeController)(robot, settings),
-        disturbances,
-        Wind(
-            disturbances.wind_std,
-            disturbances.wind_correlation_time,
-            options.dt,
-            sensor_settings.seed,
-            disturbances.wind_axes,
-        )
-        if disturbances.wind_std > 0
-        else None,
-        walls,
-        task,
+    if o.scenario == "push" and not walls:
+        raise InputError("the push scenario needs a wall: give environment=[flypar.Wall(...)]")
+    return World(
+        plant=o.plant,
+        params=o.plant_params,
+        disturbances=Disturbances() if o.disturbances is None else o.disturbances,
+        walls=walls,
+        forces=o.forces,
     )
 
-    n = int(round(options.duration / options.dt))
-    log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
-    log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
-    log["in_contact"] = np.zeros(n + 1, dtype=bool)
-    # the whole loop in the kernel, unless a policy acts inside it or MuJoCo is the plant
-    in_kernel = compiled and not stepwise and options.plant == "pinocchio"
-    kind = CompiledLoop if in_kernel else SimulationLoop
-    return kind(options, robot, different_plant, plant, parts, trajectory, task, log, n)
+
+__all__ = ["KEYWORDS", "build_loop", "run_from", "simulate"]

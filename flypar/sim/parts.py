@@ -1,0 +1,489 @@
+"""A run assembled from parts: what flies, what the world does, what is measured, what it does.
+
+>>> import flypar
+>>> run = flypar.Run(
+...     flypar.Square(t_e=3.0),                               # what the run does, how long
+...     vehicle=flypar.Vehicle(controller=flypar.ControllerSettings()),  # what flies, how
+...     world=flypar.World(disturbances=flypar.Disturbances(rotor_time_constant=0.02)),
+...     sensors=flypar.SensorSettings(noise=1e-3, seed=0),     # what is measured
+... )
+>>> loop = run.loop()           # checked before any time is spent; loop.step(), loop.run(n)
+>>> loop.n                      # the run's last tick: 3 + 4 t_e + 1 s at 1 kHz
+16000
+
+Each part is a frozen dataclass that checks its own values; :class:`Run` checks that they
+fit together (the rotors can hold the planned poses, the walls leave the robot room) and
+builds the loop (:meth:`Run.loop`) or runs it (:meth:`Run.simulate`). A part of one's own
+plugs in where flypar's stands: a controller (``Vehicle(controller=...)``,
+:mod:`flypar.control.controller_template`), a trajectory (``Follow(trajectory)``,
+:mod:`flypar.control.trajectory_template`), a disturbance of the state
+(``World(forces=...)``, :mod:`flypar.world.disturbance_template`).
+:func:`flypar.simulate`'s keywords are shortcuts that build these parts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from ..control.cascade import CascadeController, ControllerSettings
+from ..control.custom import CustomController, is_custom
+from ..control.estimator import EstimatorSettings, StateEstimator
+from ..control.interaction import PushPlan, PushTask, push_wall
+from ..control.trajectory import SQUARE_START, Trajectory, hold, square
+from ..engine import CompiledController, CompiledEstimator, CompiledPlant, check_engine
+from ..errors import InputError
+from ..robot.model import Q_P, default_configuration
+from ..robot.params import RobotParams
+from ..robot.robot import Robot, load_robot
+from ..world.contact import Wall, check_walls
+from ..world.disturbances import Disturbances, Wind
+from ..world.plant import Plant
+from ..world.sensors import Sensors, SensorSettings
+from .checks import (
+    check_clearance,
+    check_flyable,
+    check_push,
+    check_start_clear,
+    check_trajectory,
+    key_poses,
+    planned_poses,
+    summary_window,
+)
+from .log import new_log
+from .loop import CompiledLoop, SimulationLoop, _Loop
+from .options import (
+    DIVERGENCE_BOUND,
+    PLANTS,
+    SQUARE_TAIL,
+    STABILISE_DURATION,
+    SimulationOptions,
+    check_bound,
+    check_noise,
+    check_seconds,
+    check_seed,
+)
+from .result import Result, _resolve_params
+
+#: The control period (s): the controller runs at 1 kHz (docs/model.md).
+CONTROL_PERIOD = SimulationOptions.dt
+
+
+# -- what flies, and how it is controlled ------------------------------------------------
+@dataclass(frozen=True)
+class Vehicle:
+    """The robot as its controller knows it, and how it is controlled.
+
+    Parameters
+    ----------
+    params : RobotParams, TOML path or None
+        The controller's (and estimator's) model of the robot (default: docs/model.md).
+    controller : ControllerSettings, or an object with ``step(t, q9, v9, reference)``
+        flypar's cascade with these settings (default: the paper's, with the
+        disturbance cancellation), or a controller of one's own
+        (:mod:`flypar.control.controller_template`).
+    estimator : EstimatorSettings, optional
+        The state estimator's tuning (default: :class:`EstimatorSettings`).
+    robot : Robot, optional
+        An already loaded model (it wins over ``params``).
+    """
+
+    params: RobotParams | str | Path | None = None
+    controller: ControllerSettings | object | None = None
+    estimator: EstimatorSettings | None = None
+    robot: Robot | None = None
+
+    def __post_init__(self) -> None:
+        c = self.controller
+        if c is not None and not isinstance(c, ControllerSettings) and not is_custom(c):
+            raise InputError(
+                "controller must be a flypar.ControllerSettings or an object with a "
+                f"step(t, q9, v9, reference) method (flypar.control.controller_template), got {c!r}"
+            )
+        if self.estimator is not None and not isinstance(self.estimator, EstimatorSettings):
+            raise InputError(
+                f"estimator must be a flypar.EstimatorSettings, got {type(self.estimator).__name__}"
+            )
+        if self.robot is not None and not isinstance(self.robot, Robot):
+            raise InputError(f"robot must be a flypar.Robot, got {type(self.robot).__name__}")
+
+    @property
+    def custom(self) -> bool:
+        """Whether the controller is one of one's own (not flypar's cascade)."""
+        return is_custom(self.controller)
+
+    def load(self) -> Robot:
+        """The controller's model, loaded into Pinocchio."""
+        return self.robot if self.robot is not None else load_robot(_resolve_params(self.params))
+
+
+# -- what the world does to it -----------------------------------------------------------
+@dataclass(frozen=True)
+class World:
+    """The robot as it is, and what it meets: the simulator, disturbances, walls.
+
+    Parameters
+    ----------
+    plant : {"pinocchio", "mujoco"}
+        The simulator (:data:`~flypar.sim.options.PLANTS`): flypar's plant (Pinocchio's
+        constrained dynamics) or MuJoCo's.
+    params : RobotParams, TOML path or None
+        The robot the plant simulates, when it is not the controller's model.
+    disturbances : Disturbances
+        Rotor lag, a force at the tool, wind on the drones, a measurement delay.
+    walls : Wall or sequence of Wall
+        What the tool touches (the push presses on the first).
+    forces : object with ``forces(t, q9, v9)``, or a function ``f(t, q9, v9)``, optional
+        A disturbance of one's own (:mod:`flypar.world.disturbance_template`): world
+        forces (3, 3) (N) on the tool and the drones' CoMs at the plant's true state.
+    """
+
+    plant: str = "pinocchio"
+    params: RobotParams | str | Path | None = None
+    disturbances: Disturbances = field(default_factory=Disturbances)
+    walls: tuple[Wall, ...] = ()
+    forces: object | None = None
+
+    def __post_init__(self) -> None:
+        if self.plant not in PLANTS:
+            raise InputError(f"unknown plant {self.plant!r}; choose one of {PLANTS}")
+        if not isinstance(self.disturbances, Disturbances):
+            raise InputError(
+                f"disturbances must be a flypar.Disturbances, got "
+                f"{type(self.disturbances).__name__}"
+            )
+        object.__setattr__(self, "walls", check_walls(self.walls))
+        f = self.forces
+        if f is not None and not (callable(f) or callable(getattr(f, "forces", None))):
+            raise InputError(
+                "forces must be a function f(t, q9, v9) or an object with a forces(t, q9, v9) "
+                f"method (flypar.world.disturbance_template), got {f!r}"
+            )
+
+    def load(self, model: Robot) -> Robot:
+        """The plant's robot: ``model`` itself unless :attr:`params` differ from its."""
+        if self.params is None:
+            return model
+        params = _resolve_params(self.params, "plant_params")
+        return model if params == model.params else load_robot(params)
+
+    def force_function(self):
+        """The disturbance of one's own as a function ``(t, q9, v9) → (3, 3)``, or None."""
+        f = self.forces
+        return None if f is None else getattr(f, "forces", f)
+
+
+# -- what the run does, and for how long -------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class Task:
+    """What a run does and for how long; :class:`Stabilise`, :class:`Square`,
+    :class:`Follow` and :class:`Push` are the tasks.
+
+    ``duration`` (s) is the run's length (``None``: the task's own); ``window`` (s, s)
+    the interval of the summary's errors (``None``: the task's motion).
+    """
+
+    duration: float | None = None
+    window: tuple[float, float] | None = None
+
+    #: The scenario's name, as the summary records it.
+    scenario: ClassVar[str] = "task"
+
+    def __post_init__(self) -> None:
+        if self.duration is not None:
+            check_seconds("duration", self.duration)
+
+    def desired(self, start_q_p: np.ndarray):
+        """The desired q_p of the task from the start pose ``start_q_p`` (4,)."""
+        raise NotImplementedError
+
+    def planned_duration(self, trajectory) -> float:
+        """The run's length (s): :attr:`duration`, or the trajectory's end and 1 s more
+        (a hold: :data:`~flypar.sim.options.STABILISE_DURATION`)."""
+        if self.duration is not None:
+            return float(self.duration)
+        return trajectory.end + SQUARE_TAIL if trajectory.moves else STABILISE_DURATION
+
+
+@dataclass(frozen=True)
+class Stabilise(Task):
+    """Paper §5.2: from the start pose with level drones, hold it (6 s by default)."""
+
+    scenario: ClassVar[str] = "stabilise"
+
+    def desired(self, start_q_p: np.ndarray) -> Trajectory:
+        return hold(start_q_p)
+
+
+@dataclass(frozen=True)
+class Square(Task):
+    """Paper §5.3: stabilise for 3 s, then the square, ``t_e`` seconds per edge (s)."""
+
+    t_e: float = 3.0
+
+    scenario: ClassVar[str] = "square"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_seconds("t_e", self.t_e)
+
+    def desired(self, start_q_p: np.ndarray) -> Trajectory:
+        return square(start_q_p, self.t_e, SQUARE_START)
+
+
+@dataclass(frozen=True)
+class Follow(Task):
+    """A desired q_p of one's own, from the start pose: a :class:`~flypar.Trajectory`, or any
+    object of :mod:`flypar.control.trajectory_template`'s shape."""
+
+    trajectory: object
+    name: str = "follow"
+    """The scenario's name in the summary."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        t = self.trajectory
+        if not (callable(getattr(t, "evaluate", None)) and hasattr(t, "start")):
+            raise InputError(
+                "trajectory must be a flypar.Trajectory or have its shape: start, end (s) and "
+                f"evaluate(times) (flypar.control.trajectory_template), got {type(t).__name__}"
+            )
+
+    @property
+    def scenario(self) -> str:  # type: ignore[override]
+        return self.name
+
+    def desired(self, start_q_p: np.ndarray):
+        return self.trajectory
+
+
+@dataclass(frozen=True)
+class Push(Task):
+    """Press on the world's first wall, slide along it and back off (docs/interaction.md).
+
+    ``plan`` is the whole plan (phases, pose in contact, ``force`` in N). The world's
+    first wall is pushed on (default: :func:`flypar.push_wall`'s block).
+    """
+
+    plan: PushPlan = field(default_factory=PushPlan)
+
+    scenario: ClassVar[str] = "push"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.plan, PushPlan):
+            raise InputError(f"plan must be a flypar.PushPlan, got {type(self.plan).__name__}")
+
+    def planned_duration(self, trajectory=None) -> float:
+        """The longest the run may take (s): it ends after the plan's tail."""
+        if self.duration is not None:
+            return float(self.duration)
+        return self.plan.nominal_duration() + self.plan.approach_limit / self.plan.approach_speed
+
+
+# -- the run -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Run:
+    """One closed-loop run from its parts (the module's docstring has an example).
+
+    Parameters
+    ----------
+    task : Task
+        What the run does and for how long (default: the square of §5.3).
+    vehicle : Vehicle
+        What flies and how it is controlled.
+    world : World
+        What the world does to it.
+    sensors : SensorSettings
+        What is measured, with what noise (seeded).
+    engine : {"compiled", "python"}
+        Who computes flypar's parts: the compiled engine or the Python reference.
+    divergence_bound : float
+        Effector tracking error (m) beyond which the run is stopped as diverged.
+    """
+
+    task: Task = field(default_factory=Square)
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    world: World = field(default_factory=World)
+    sensors: SensorSettings = field(default_factory=SensorSettings)
+    engine: str = "compiled"
+    divergence_bound: float = DIVERGENCE_BOUND
+
+    def __post_init__(self) -> None:
+        for name, kind in (("task", Task), ("vehicle", Vehicle), ("world", World)):
+            if not isinstance(getattr(self, name), kind):
+                raise InputError(
+                    f"{name} must be a flypar.{kind.__name__}, "
+                    f"got {type(getattr(self, name)).__name__}"
+                )
+        if not isinstance(self.sensors, SensorSettings):
+            raise InputError(
+                f"sensors must be a flypar.SensorSettings, got {type(self.sensors).__name__}"
+            )
+        check_engine(self.engine)
+        check_noise(self.sensors.noise)
+        check_seed(self.sensors.seed)
+        check_bound(self.divergence_bound)
+        if isinstance(self.task, Push) and self.vehicle.custom:
+            raise InputError(
+                "the push needs flypar's force/position control: a controller of one's own "
+                "flies the other tasks"
+            )
+
+    def simulate(self, progress: bool = False) -> Result:
+        """Run it to the end and return the :class:`Result` (see :func:`flypar.simulate`)."""
+        loop = self.loop()
+        loop.run(progress=progress)
+        return loop.result()
+
+    def loop(self, stepwise: bool = False) -> SimulationLoop:
+        """Check the parts and build the run's loop, before its first tick.
+
+        ``stepwise``: the Python loop around the engine's parts, whose tick and advance
+        can be called apart (:func:`flypar.build_loop`); otherwise, with every part
+        compiled, the whole loop runs in the kernel.
+        """
+        robot = self.vehicle.load()
+        plant_robot = self.world.load(robot)
+        walls = self._walls()
+        start_q9 = default_configuration()
+        trajectory, push_task, options = self._plan(walls, start_q9[list(Q_P)])
+        self._check(robot, plant_robot, trajectory, push_task, options, start_q9)
+        parts = (robot, plant_robot, trajectory, push_task, options, start_q9)
+        return self._assemble(*parts, stepwise)
+
+    # -- the steps of loop() -------------------------------------------------------------
+    def _walls(self) -> tuple[Wall, ...]:
+        walls = self.world.walls
+        if isinstance(self.task, Push) and not walls:
+            walls = (push_wall(),)
+        return walls
+
+    def controller_settings(self) -> ControllerSettings | None:
+        """flypar's cascade settings of this run (``None`` for a controller of one's own)."""
+        c = self.vehicle.controller
+        if self.vehicle.custom:
+            return None
+        if c is None:  # the push, at the robot's limits: keep the attitude
+            return ControllerSettings(keep_torques=isinstance(self.task, Push))
+        return c
+
+    def _plan(self, walls, start_q_p: np.ndarray):
+        """The trajectory (and the push's task), and the options as the run uses them."""
+        task, push_task = self.task, None
+        if isinstance(task, Push):
+            push_task = PushTask(task.plan, walls[0], start_q_p, self.sensors.force_sensor)
+            trajectory = push_task.reconfigure
+        else:
+            trajectory = task.desired(start_q_p)
+        duration = task.planned_duration(trajectory)
+        options = self._options(walls, duration)
+        if push_task is None or task.window is not None:  # refuses a malformed window
+            summary_window(trajectory, duration, task.window)
+        return trajectory, push_task, options
+
+    def _options(self, walls, duration: float) -> SimulationOptions:
+        settings = self.controller_settings()
+        estimator = self.vehicle.estimator or EstimatorSettings()
+        s = self.sensors
+        return SimulationOptions(
+            self.task.scenario,
+            getattr(self.task, "t_e", SimulationOptions.t_e),
+            s.noise,
+            s.seed,
+            float(duration),
+            settings.perturbation_compensation if settings is not None else False,
+            s.encoder_counts,
+            divergence_bound=self.divergence_bound,
+            requested_window=self.task.window,
+            disturbance_observer=estimator.disturbance_estimation,
+            disturbances=self.world.disturbances,
+            environment=walls,
+            push=self.task.plan if isinstance(self.task, Push) else None,
+            interaction_mode=(
+                settings.interaction.mode if settings else SimulationOptions.interaction_mode
+            ),
+            force_sensor=s.force_sensor,
+            plant=self.world.plant,
+            engine=self.engine,
+        )
+
+    def _check(self, robot, plant_robot, trajectory, push_task, options, start_q9) -> None:
+        """The checks before the run (:mod:`flypar.sim.checks`)."""
+        start_q_p = start_q9[list(Q_P)]
+        horizon = trajectory.end if push_task is not None else options.duration
+        check_trajectory(robot, trajectory, horizon, start_q_p)
+        poses = np.vstack([start_q_p, key_poses(trajectory, horizon)])
+        check_flyable(robot, poses)
+        if plant_robot is not robot:
+            check_flyable(plant_robot, poses)
+        walls = options.environment
+        if walls:
+            check_start_clear(robot, start_q9, walls)
+            if push_task is not None:
+                check_push(robot, push_task)
+            else:
+                check_clearance(robot, planned_poses(trajectory, options.duration), walls)
+
+    def _assemble(self, robot, plant_robot, trajectory, push_task, options, start_q9, stepwise):
+        """The plant, the robot's computer (sensors, estimator, controller), the log, the loop."""
+        compiled = self.engine == "compiled"
+        disturbances, walls = self.world.disturbances, options.environment
+        if options.plant == "mujoco":
+            from ..world.mujoco_plant import MujocoPlant
+
+            plant_class = MujocoPlant
+        else:
+            plant_class = CompiledPlant if compiled else Plant
+        plant = plant_class(
+            plant_robot,
+            dt=options.dt,
+            rotor_time_constant=disturbances.rotor_time_constant,
+            environment=walls,
+        )
+        plant.reset(start_q9)
+        estimator = self.vehicle.estimator or EstimatorSettings()
+        settings = self.controller_settings()
+        if settings is None:
+            controller = CustomController(robot, self.vehicle.controller, options.dt)
+        else:
+            controller = (CompiledController if compiled else CascadeController)(robot, settings)
+        wind = None
+        if disturbances.wind_std > 0:
+            wind = Wind(
+                disturbances.wind_std,
+                disturbances.wind_correlation_time,
+                options.dt,
+                self.sensors.seed,
+                disturbances.wind_axes,
+            )
+        parts = _Loop(
+            Sensors(self.sensors),
+            (CompiledEstimator if compiled else StateEstimator)(
+                self.sensors, options.dt, estimator
+            ),
+            controller,
+            disturbances,
+            wind,
+            walls,
+            push_task,
+            self.world.force_function(),
+        )
+        n = int(round(options.duration / options.dt))
+        different = None if plant_robot is robot else plant_robot.params
+        # the whole loop in the kernel when every part is compiled and no policy acts in it
+        in_kernel = (
+            compiled
+            and not stepwise
+            and options.plant == "pinocchio"
+            and settings is not None
+            and parts.forces is None
+        )
+        kind = CompiledLoop if in_kernel else SimulationLoop
+        return kind(options, robot, different, plant, parts, trajectory, push_task, new_log(n), n)
+
+
+__all__ = ["Follow", "Push", "Run", "Square", "Stabilise", "Task", "Vehicle", "World"]
