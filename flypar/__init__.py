@@ -40,7 +40,21 @@ from .robot.equilibrium import HoverEquilibrium, hover_equilibrium
 from .robot.model import COORDINATES, Q_P, default_configuration
 from .robot.params import RobotParams
 from .robot.robot import Robot, load_robot
-from .sim import Result, SimulationLoop, SimulationOptions, build_loop, simulate
+from .sim import (
+    Follow,
+    Push,
+    Result,
+    Run,
+    SimulationLoop,
+    SimulationOptions,
+    Square,
+    Stabilise,
+    Task,
+    Vehicle,
+    World,
+    build_loop,
+    simulate,
+)
 from .world.contact import Wall
 from .world.disturbances import Disturbances
 from .world.plant import Plant
@@ -49,6 +63,14 @@ from .world.sensors import SensorSettings
 __version__ = "0.3.0"
 
 __all__ = [
+    "Follow",
+    "Push",
+    "Run",
+    "Square",
+    "Stabilise",
+    "Task",
+    "Vehicle",
+    "World",
     "COORDINATES",
     "CascadeController",
     "CompiledController",
