@@ -21,11 +21,32 @@ the prediction (so a wrong model, a payload or a push do not bias the
 velocities) and the controller cancels it (:meth:`CascadeController.step`);
 ``M b`` is the generalized force (N, N·m) the model does not explain. Off, the
 filter is the two-state one above, bit for bit.
+
+The disturbance's tuning follows the sensors' noise. Because the cascade cancels
+the estimate, the estimate's error is an acceleration the robot really gets
+(the estimation error does not depend on the commands: ``q̈ = a + b`` with ``a``
+the model's response to the command for ``u − b̂`` gives ``q̈ = u + (b − b̂)``).
+The robot follows a commanded acceleration up to its fastest loop, the drone
+rolls (``response_bandwidth``, 20 rad/s): the chain accelerates by tilting the
+thrusts. The noise of ``b̂`` *it feels* is that noise through ``(ω_r/(s + ω_r))²``
+(:func:`felt_disturbance_noise`). With fixed rates, the filter's own bandwidth
+falls as the measurement noise grows (on y and z 44 rad/s at ±1e-3, 16 rad/s at
+±2e-2), from above the rolls' band into it, and the felt noise grows 5.5 times
+(its total only 1.7 times): the drones roll with it (3.7 rad/s against 0.5 without
+the estimation), the rotor commands reach their limits, and the square tracks to
+46 mm (3.2 without), or diverges at ±4e-2. So ``disturbance_noise`` is the tuning at
+``design_noise`` (±1e-3, the default sensor); above it each coordinate's rate is
+lowered until the felt noise is what it is there
+(:func:`noise_scaled_disturbance_noise`): the estimation's price on the robot
+stays the one it has at the design noise, and the estimate becomes slower (a
+constant model error is still estimated; a step is followed later). At or below
+``design_noise`` the rates, and the gains, are ``disturbance_noise``'s, bit for bit.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -39,6 +60,11 @@ PROCESS_NOISE = (0.05, 0.5, 0.5, 0.2, 0.2, 2.0, 2.0, 5.0, 5.0)
 DISTURBANCE_NOISE = (0.003, 1.5, 1.5, 0.003, 0.003, 0.1, 0.1, 3.0, 3.0)
 #: Smallest measurement std (m or rad) the three-state gains are computed with (noise-free sensors).
 MEASUREMENT_STD_FLOOR = 1e-9
+#: Sensor noise half-width (m or rad) ``DISTURBANCE_NOISE`` is tuned for (the default sensor's).
+DESIGN_NOISE = 1e-3
+#: Bandwidth (rad/s) up to which the robot follows a commanded acceleration: the drone rolls'
+#: natural pulsation (``Gains.roll``), through which the chain's accelerations are produced.
+RESPONSE_BANDWIDTH = 20.0
 
 
 @dataclass(frozen=True)
@@ -50,8 +76,17 @@ class EstimatorSettings:
     disturbance_estimation: bool = True
     """Estimate the acceleration the model does not explain (a third filter state)."""
     disturbance_noise: tuple[float, ...] = DISTURBANCE_NOISE
-    """Std of the rate of change of that acceleration per coordinate (m/s³, rad/s³): the
-    higher, the faster the estimate follows a change (and the noisier it is)."""
+    """Std of the rate of change of that acceleration per coordinate (m/s³, rad/s³) at
+    ``design_noise``: the higher, the faster the estimate follows a change (and the noisier
+    it is). Noisier sensors get lower rates (:func:`noise_scaled_disturbance_noise`)."""
+    design_noise: float | None = DESIGN_NOISE
+    """Sensor noise half-width (m or rad) ``disturbance_noise`` is tuned for. Above it, each
+    rate is lowered so that the noise of the estimate the robot feels stays what it is at
+    ``design_noise``; at or below it the rates are ``disturbance_noise``. ``None``: the rates
+    are ``disturbance_noise`` at every noise (the tuning before it followed the noise)."""
+    response_bandwidth: float = RESPONSE_BANDWIDTH
+    """Bandwidth (rad/s) up to which the robot follows a commanded acceleration (the roll
+    loop's ωn): the band in which the estimate's noise is weighed."""
 
     def __post_init__(self) -> None:
         for name in ("process_noise", "disturbance_noise"):
@@ -59,6 +94,27 @@ class EstimatorSettings:
             w = np.asarray(value, dtype=float)
             if w.shape != (9,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
                 raise InputError(f"{name} must be 9 positive numbers, got {value!r}")
+        for name in ("design_noise", "response_bandwidth"):
+            value = getattr(self, name)
+            if value is None and name == "design_noise":
+                continue
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not (np.isfinite(value) and value > 0)
+            ):
+                raise InputError(f"{name} must be a positive number, got {value!r}")
+
+
+def measurement_std(sensor: SensorSettings) -> np.ndarray:
+    """Std (9,) of each coordinate's measurement (m or rad): the uniform noise of half-width
+    n has std n/√3, and a joint encoder's step s adds s/√12."""
+    std = np.full(9, sensor.noise / np.sqrt(3.0))
+    if sensor.encoder_counts is not None:
+        step = 2.0 * np.pi / sensor.encoder_counts
+        for k in (Q21, PHI1, PHI2):
+            std[k] = np.hypot(std[k], step / np.sqrt(12.0))
+    return std
 
 
 def steady_state_gain(dt: float, measurement_std: float, process_std: float) -> np.ndarray:
@@ -102,6 +158,89 @@ def steady_state_gain_with_disturbance(
     return X[:, 0] / (X[0, 0] + r)
 
 
+def felt_disturbance_noise(
+    dt: float,
+    measurement_std: float,
+    process_std: float,
+    disturbance_std: float,
+    bandwidth: float = RESPONSE_BANDWIDTH,
+) -> float:
+    """Std of the measurement noise in ``b̂`` (m/s² or rad/s²) as the robot feels it.
+
+    The three-state filter's error ``e`` (q, q̇, b) obeys ``e⁺ₖ₊₁ = (I − K H) F e⁺ₖ − K νₖ₊₁``
+    with ``ν`` the measurement noise (std ``measurement_std``); its ``b`` part, cancelled by
+    the cascade, is an acceleration the robot gets, which it follows through the rolls:
+    that part through ``(ω_r/(s + ω_r))²`` (``ω_r = bandwidth``, two first-order stages of
+    pole ``exp(−ω_r dt)``). The stationary variance solves the discrete Lyapunov equation
+    of those five states.
+    """
+    K = steady_state_gain_with_disturbance(dt, measurement_std, process_std, disturbance_std)
+    F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    pole = np.exp(-bandwidth * dt)
+    Phi = np.zeros((5, 5))
+    Phi[:3, :3] = F - np.outer(K, F[0])  # (I − K H) F
+    Phi[3, 2], Phi[3, 3] = 1.0 - pole, pole  # the first stage, fed by b's error
+    Phi[4, 3], Phi[4, 4] = 1.0 - pole, pole
+    G = np.zeros(5)
+    G[:3] = -K
+    noise = max(measurement_std, MEASUREMENT_STD_FLOOR) ** 2 * np.outer(G, G)
+    P = np.linalg.solve(np.eye(25) - np.kron(Phi, Phi), noise.ravel())
+    return float(np.sqrt(P[24]))
+
+
+@lru_cache(maxsize=1024)  # a sweep builds one estimator per run, most with the same noise
+def noise_scaled_disturbance_noise(
+    dt: float,
+    measurement_std: float,
+    design_std: float,
+    process_std: float,
+    disturbance_std: float,
+    bandwidth: float = RESPONSE_BANDWIDTH,
+) -> float:
+    """The disturbance rate std for a measurement std ``measurement_std``: ``disturbance_std``
+    (tuned at the measurement std ``design_std``) when the measurements are not noisier,
+    else the lower rate whose felt noise (:func:`felt_disturbance_noise`) is that of
+    ``disturbance_std`` at ``design_std``.
+
+    The felt noise grows with the rate; the root is found on log(rate) by regula falsi
+    (Illinois), to 1e-12 in log(felt) (a few iterations: it is nearly a power law).
+    """
+    if measurement_std <= design_std:
+        return disturbance_std
+    target = np.log(felt_disturbance_noise(dt, design_std, process_std, disturbance_std, bandwidth))
+
+    def excess(log_rate: float) -> float:
+        felt = felt_disturbance_noise(dt, measurement_std, process_std, np.exp(log_rate), bandwidth)
+        return float(np.log(felt) - target)
+
+    hi = np.log(disturbance_std)
+    f_hi = excess(hi)
+    if f_hi <= 0.0:  # not noisier as the robot feels it (cannot happen for a noisier sensor)
+        return disturbance_std
+    lo, f_lo = hi, f_hi
+    while f_lo > 0.0:  # bracket the root from below, a decade at a time
+        hi, f_hi = lo, f_lo
+        lo = lo - np.log(10.0)
+        f_lo = excess(lo)
+    x, side = lo, 0
+    for _ in range(100):  # regula falsi, Illinois: the end kept twice is halved
+        x = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+        if not lo < x < hi:
+            x = 0.5 * (lo + hi)
+        f_x = excess(x)
+        if abs(f_x) <= 1e-12 or hi - lo <= 1e-12:
+            break
+        if f_x > 0.0:
+            hi, f_hi = x, f_x
+            f_lo = 0.5 * f_lo if side == 1 else f_lo
+            side = 1
+        else:
+            lo, f_lo = x, f_x
+            f_hi = 0.5 * f_hi if side == -1 else f_hi
+            side = -1
+    return float(np.exp(x))
+
+
 class StateEstimator:
     """Estimates (q9, v9) from measurements and the model's predicted accelerations."""
 
@@ -113,20 +252,33 @@ class StateEstimator:
     ) -> None:
         self.settings = EstimatorSettings() if settings is None else settings
         self.dt = dt
-        std = np.full(9, sensor.noise / np.sqrt(3.0))
-        if sensor.encoder_counts is not None:
-            step = 2.0 * np.pi / sensor.encoder_counts
-            for k in (Q21, PHI1, PHI2):
-                std[k] = np.hypot(std[k], step / np.sqrt(12.0))
-        self.measurement_std = std
+        self.measurement_std = std = measurement_std(sensor)
         s = self.settings
         self.disturbance_gain: np.ndarray | None = None
+        self.disturbance_noise: np.ndarray | None = None
+        """The disturbance rate std (9,) the gains are computed with (``None`` when off):
+        ``settings.disturbance_noise``, lowered for sensors noisier than ``design_noise``."""
         if s.disturbance_estimation:  # the three-state filter, (q, q̇, b)
+            rates = np.array(s.disturbance_noise, dtype=float)
+            if s.design_noise is not None:
+                design = measurement_std(SensorSettings(noise=s.design_noise))
+                rates = np.array(
+                    [
+                        noise_scaled_disturbance_noise(
+                            dt,
+                            std[k],
+                            design[k],
+                            s.process_noise[k],
+                            s.disturbance_noise[k],
+                            s.response_bandwidth,
+                        )
+                        for k in range(9)
+                    ]
+                )
+            self.disturbance_noise = rates
             gains = np.array(
                 [
-                    steady_state_gain_with_disturbance(
-                        dt, std[k], s.process_noise[k], s.disturbance_noise[k]
-                    )
+                    steady_state_gain_with_disturbance(dt, std[k], s.process_noise[k], rates[k])
                     for k in range(9)
                 ]
             )
