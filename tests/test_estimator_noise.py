@@ -83,7 +83,7 @@ def test_noisier_sensors_get_lower_rates_that_hold_the_felt_noise():
     ratio = noisy.disturbance_noise / np.array(DISTURBANCE_NOISE)
     assert ratio[Y] == pytest.approx(0.0776, abs=5e-4)
     assert np.all(ratio < 0.33)
-    # the lower the rate, the lower the b filter's bandwidth: on y 16 rad/s becomes 5.8
+    # the lower the rate, the slower the b filter: on y its slowest pole, 16 rad/s, becomes 5.8
     K = steady_state_gain_with_disturbance(DT, std[Y], PROCESS_NOISE[Y], noisy.disturbance_noise[Y])
     assert noisy.disturbance_gain[Y] == K[2]
     F = np.array([[1.0, DT, DT * DT / 2], [0.0, 1.0, DT], [0.0, 0.0, 1.0]])
