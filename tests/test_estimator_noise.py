@@ -1,4 +1,4 @@
-"""The disturbance estimation's tuning follows the sensors' noise (flypar/estimator.py).
+"""The disturbance estimation's tuning follows the sensors' noise (flypar/control/estimator.py).
 
 Above the design noise (±1e-3) each disturbance rate is lowered until the noise of the
 estimate that the robot feels (through the roll loop's band) is what it is at the design
@@ -14,9 +14,7 @@ import numpy as np
 import pytest
 
 import flypar
-from flypar.engine import CompiledEstimator
-from flypar.errors import InputError
-from flypar.estimator import (
+from flypar.control.estimator import (
     DISTURBANCE_NOISE,
     PROCESS_NOISE,
     EstimatorSettings,
@@ -26,8 +24,10 @@ from flypar.estimator import (
     noise_scaled_disturbance_noise,
     steady_state_gain_with_disturbance,
 )
-from flypar.model import Y
-from flypar.sensors import SensorSettings
+from flypar.engine import CompiledEstimator
+from flypar.errors import InputError
+from flypar.robot.model import Y
+from flypar.world.sensors import SensorSettings
 
 DT = 1e-3
 #: The three-state gains of the default sensor (±1e-3, 2^14 counts), as tuned before the
