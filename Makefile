@@ -54,3 +54,4 @@ bench: $(STAMP)
 	cd bench && $(abspath $(BIN))/python control_tick.py
 	cd bench && $(abspath $(BIN))/python plant_step.py
 	cd bench && $(abspath $(BIN))/python scenario.py --profile
+	cd bench && $(abspath $(BIN))/python stepping.py

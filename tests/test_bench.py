@@ -15,6 +15,7 @@ import control_tick  # noqa: E402
 import plant_accuracy  # noqa: E402
 import plant_step  # noqa: E402
 import scenario  # noqa: E402
+import stepping  # noqa: E402
 
 
 def test_control_tick(tmp_path):
@@ -50,6 +51,13 @@ def test_scenario(tmp_path, with_profile):
     saved = json.loads((tmp_path / "scenario.json").read_text())
     for engine in ("compiled", "python"):
         assert saved["engines"][engine]["real_time_factor"] > 0
+
+
+def test_stepping(tmp_path):
+    figures = stepping.run(duration=0.05, repeats=1, robots=(2,), out=tmp_path, quiet=True)
+    saved = json.loads((tmp_path / "stepping.json").read_text())
+    assert saved["loop_step_ticks_per_s"] > 0 and saved["env_ticks_per_s"]["hold_10"] > 0
+    assert figures["vector_speedup"]["2_robots"] > 0
 
 
 def test_disturbance_designs_integral_cascade_flies(monkeypatch):

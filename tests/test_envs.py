@@ -57,12 +57,12 @@ def test_rotor_force_actions_held_over_several_ticks():
     env = FlyparEnv("stabilise", action="rotor_forces", hold=5, duration=0.5)
     env.reset(seed=0)
     hover = flypar.hover_equilibrium(
-        env._run.robot, flypar.default_configuration()[list(flypar.Q_P)]
+        env.loop.robot, flypar.default_configuration()[list(flypar.Q_P)]
     )
     _, reward, terminated, truncated, info = env.step(hover.rotor_forces)
     assert info["tick"] == 5 and not (terminated or truncated)
     assert reward < 0.0
-    log = env._run.log
+    log = env.loop.log
     assert np.array_equal(log["rotor_forces_commanded"][:5], np.tile(hover.rotor_forces, (5, 1)))
 
 
@@ -121,8 +121,8 @@ def _tool_pixel(env, frame):
     orange = np.array([255, 127, 14])
     rows, columns = np.nonzero(np.abs(frame.astype(int) - orange).max(axis=2) < 30)
     assert rows.size > 10
-    q9 = env._run.plant.paper_state()[0]
-    x, y = env._axes.transData.transform((q9[1], q9[2]))
+    q9 = env.loop.plant.paper_state()[0]
+    x, y = env._frames.axes.transData.transform((q9[1], q9[2]))
     return np.array([columns.mean(), rows.mean()]), np.array([x, frame.shape[0] - y])
 
 
@@ -140,7 +140,7 @@ def test_rgb_array_frames_show_the_robot_where_it_is():
     for _ in range(4):  # 0.2 s with the rotors off: the robot falls by about g t²/2
         env.step(np.zeros(8))
     fallen = env.render()
-    assert env._run.plant.paper_state()[0][2] == pytest.approx(1.5 - 0.5 * 9.81 * 0.2**2, abs=2e-3)
+    assert env.loop.plant.paper_state()[0][2] == pytest.approx(1.5 - 0.5 * 9.81 * 0.2**2, abs=2e-3)
     moved, expected = _tool_pixel(env, fallen)
     assert np.abs(moved - expected).max() < 2.0
     assert moved[1] - seen[1] > 30.0  # 0.196 m down: 36 pixels
@@ -176,3 +176,79 @@ def test_the_environments_are_registered_as_the_docs_say(code):
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.split()[-1] in ("square", "push", "stabilise")
+
+
+# -- the kernel's episode, and several robots in one call ---------------------------------
+from flypar.envs.episode import KernelEpisode, PythonEpisode  # noqa: E402
+from flypar.envs.vector import FlyparVectorEnv  # noqa: E402
+
+
+@pytest.mark.parametrize("scenario", ["square", "push"])
+def test_the_kernels_episode_is_the_python_loops(scenario):
+    """The same policy (residuals held over several periods) on the kernel's episode and on
+    the Python loop around the same compiled parts: the same observations, rewards, ends."""
+    rng = np.random.default_rng(5)
+    hold = 7 if scenario == "square" else 50  # the push: into the press (from 8.76 s)
+    options = {"duration": 0.6} if scenario == "square" else {}
+    kernel_loop = flypar.build_loop(scenario, seed=3, **options)
+    python_loop = flypar.build_loop(scenario, seed=3, stepwise=True, **options)
+    fast, slow = KernelEpisode(kernel_loop, True), PythonEpisode(python_loop, True)
+    assert np.array_equal(fast.start(), slow.start())
+    steps = 0
+    while True:
+        u = rng.uniform(-0.2, 0.2, 8) if steps % 3 else np.zeros(8)
+        a, b = fast.act(u, hold), slow.act(u, hold)
+        assert fast.k == slow.k and a[1:] == b[1:], steps
+        assert a[0] == pytest.approx(b[0], rel=1e-12, abs=1e-12)
+        assert np.allclose(fast.observation(), slow.observation(), rtol=0, atol=1e-9), steps
+        steps += 1
+        if a[1] or a[2] or (scenario == "push" and steps * hold >= 9500):
+            break
+    assert fast.reward(fast.k - 1) == pytest.approx(slow.reward(slow.k - 1), rel=1e-12)
+    r1, r2 = fast.result(), slow.result()
+    assert np.abs(r1.q - r2.q).max() < 1e-9
+    if scenario == "push":
+        assert r1.phases == pytest.approx(r2.phases) and "press" in r1.phases
+
+
+def test_several_robots_in_one_kernel_call_are_each_the_single_environment():
+    vector = FlyparVectorEnv(3, "square", hold=5, duration=0.3, threads=2)
+    observations, _ = vector.reset(seed=10)
+    singles = [FlyparEnv("square", hold=5, duration=0.3) for _ in range(3)]
+    firsts = [env.reset(seed=10 + i)[0] for i, env in enumerate(singles)]
+    assert np.array_equal(observations, np.array(firsts))
+    rng = np.random.default_rng(0)
+    for _ in range(59):  # 295 ms: all end at the next step
+        u = rng.uniform(-0.3, 0.3, (3, 8))
+        obs, rewards, terminated, truncated, _ = vector.step(u)
+        for i, env in enumerate(singles):
+            o, r, term, trunc, _ = env.step(u[i])
+            assert np.array_equal(obs[i], o) and rewards[i] == r and (term, trunc) == (
+                terminated[i], truncated[i]
+            )
+    obs, rewards, terminated, truncated, _ = vector.step(np.zeros((3, 8)))
+    assert truncated.all() and not terminated.any()
+    for i, env in enumerate(singles):
+        assert env.step(np.zeros(8))[3]
+        assert np.array_equal(vector.result(i).q, env.unwrapped.result().q)
+    obs, rewards, _, truncated, _ = vector.step(np.zeros((3, 8)))  # the next-step autoreset
+    assert not truncated.any() and np.all(rewards == 0.0)
+    assert np.allclose(obs[:, 2], 1.5, atol=1e-3) and vector._k.tolist() == [0, 0, 0]
+
+
+def test_the_vector_environment_is_made_by_gymnasium_and_refuses_what_is_not_compiled():
+    envs = gymnasium.make_vec(
+        "flypar/Stabilise-v0", num_envs=2, vectorization_mode="vector_entry_point", duration=0.1
+    )
+    observations, _ = envs.reset(seed=0)
+    assert observations.shape == (2, 30) and envs.action_space.shape == (2, 8)
+    one, _, _, _, _ = envs.step(np.zeros((2, 8)))
+    single = threads_one = FlyparVectorEnv(2, "stabilise", duration=0.1, threads=1)
+    single.reset(seed=0)
+    assert np.array_equal(one, threads_one.step(np.zeros((2, 8)))[0])
+    with pytest.raises(flypar.InputError, match="runs in the kernel"):
+        FlyparVectorEnv(2, "stabilise", engine="python")
+    with pytest.raises(flypar.InputError, match=r"actions are \(2, 8\)"):
+        envs.unwrapped.step(np.zeros(8))
+    with pytest.raises(flypar.InputError, match="num_envs must be a positive"):
+        FlyparVectorEnv(0)

@@ -460,6 +460,11 @@ NB_MODULE(_kernel, m) {
           },
           "k"_a, "observation"_a)
       .def("finish", [](LoopHolder& h, int k) { h.loop->finish(k); }, "k"_a)
+      .def(
+          "reward", [](const LoopHolder& h, int k, double force_max) {
+            return h.loop->reward(k, force_max);
+          },
+          "k"_a, "force_max"_a)
       .def_prop_ro("last_tick", [](const LoopHolder& h) { return h.loop->last_tick(); })
       .def_prop_ro("failure", [](const LoopHolder& h) {
         const LoopFailure& f = h.loop->failure();

@@ -416,6 +416,10 @@ class CompiledLoop(SimulationLoop):
     def _run(self, end: int) -> None:
         """Run the ticks before ``end`` in the kernel (fewer if the run ends first)."""
         self.k = self._kernel.run(self.k, end)
+        self.sync()
+
+    def sync(self) -> None:
+        """Read what the kernel's loop changed: the last tick, the push's phases, a failure."""
         self.n = self._kernel.last_tick
         if self._task is not None:  # the phases reached, as the Python task keeps them
             self.task.phases.update(self._task.phases)
