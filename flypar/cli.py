@@ -624,6 +624,16 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=func, parser=p)
         return p
 
+    _add_run_commands(command)
+    _add_capability_command(command)
+    _add_replay_commands(command)
+    _add_sweep_command(command)
+    _add_file_commands(command)
+    return parser
+
+
+def _add_run_commands(command) -> None:
+    """``square``, ``stabilise`` and ``push``: one run each."""
     _add_run_flags(
         command("square", _cmd_run, "track the square of paper §5.3 (the main job)"), "square"
     )
@@ -638,6 +648,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_run_flags(p, "push")
     _add_push_flags(p)
+
+
+def _add_capability_command(command) -> None:
+    """``capability``: the statics' largest push at a pose, and its map."""
     p = command(
         "capability", _cmd_capability, "how hard the tool can push: the statics' largest force"
     )
@@ -670,19 +684,10 @@ def build_parser() -> argparse.ArgumentParser:
         default="out/capability",
         help="output folder (default out/capability)",
     )
-    p = command("mjcf", _cmd_mjcf, "write the robot as an MJCF model for MuJoCo")
-    _add_params(p)
-    p.add_argument(
-        "--out", metavar="FILE", default="flying_parallel_robot.xml", help="the MJCF file to write"
-    )
-    p.add_argument(
-        "--boxes", action="store_true", help="boxes for the drones instead of the hector mesh"
-    )
-    p = command("replay", _cmd_replay, "write a run folder's replay.html (its Meshcat page)")
-    p.add_argument("folder", metavar="DIR", help="a run folder (holding log.npz)")
-    _add_params(p)
-    p.add_argument("--out", metavar="FILE", help="the page to write (default: DIR/replay.html)")
-    p.add_argument("--viz", action="store_true", help="also serve it on a live Meshcat server")
+
+
+def _add_sweep_command(command) -> None:
+    """``sweep``: the square for noise levels × seeds (or plant mismatch), in parallel."""
     p = command("sweep", _cmd_sweep, "Monte Carlo robustness: the square for noise levels × seeds")
     _add_params(p)
     _add_gain_flags(p)
@@ -733,6 +738,27 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument("--overwrite", action="store_true", help="replace the sweep in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_disturbance_flags(p)
+
+
+def _add_replay_commands(command) -> None:
+    """``mjcf`` and ``replay``: the robot for MuJoCo, a run's Meshcat page."""
+    p = command("mjcf", _cmd_mjcf, "write the robot as an MJCF model for MuJoCo")
+    _add_params(p)
+    p.add_argument(
+        "--out", metavar="FILE", default="flying_parallel_robot.xml", help="the MJCF file to write"
+    )
+    p.add_argument(
+        "--boxes", action="store_true", help="boxes for the drones instead of the hector mesh"
+    )
+    p = command("replay", _cmd_replay, "write a run folder's replay.html (its Meshcat page)")
+    p.add_argument("folder", metavar="DIR", help="a run folder (holding log.npz)")
+    _add_params(p)
+    p.add_argument("--out", metavar="FILE", help="the page to write (default: DIR/replay.html)")
+    p.add_argument("--viz", action="store_true", help="also serve it on a live Meshcat server")
+
+
+def _add_file_commands(command) -> None:
+    """``model``, ``urdf``, ``params``, ``gains``: the robot's files and summaries."""
     p = command("model", _cmd_model, "print the robot's summary and draw its default pose")
     _add_params(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
@@ -755,7 +781,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--template", action="store_true", help="print the defaults (excludes --gains, --gain)"
     )
-    return parser
 
 
 #: A negative number, as argparse would mistake for an option (``-1e-3``, ``-.5``).

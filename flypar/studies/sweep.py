@@ -504,6 +504,46 @@ def sweep(
     SweepResult
         ``interrupted`` is True when Ctrl-C stopped it; the finished runs are kept.
     """
+    noises, seed_list = _check_sweep(noises, seeds, workers, resume, overwrite, out, scheduler)
+    check_mismatch(mismatch)
+    if disturbances is not None and not isinstance(disturbances, Disturbances):
+        raise InputError(
+            f"disturbances must be a flypar.Disturbances, got {type(disturbances).__name__}"
+        )
+    config = {
+        "t_e": t_e,
+        "duration": duration,
+        "params": asdict(params) if params is not None else None,
+        "gains": asdict(gains) if gains is not None else None,
+        "plant_params": asdict(plant_params) if plant_params is not None else None,
+        "disturbances": (
+            asdict(disturbances) if disturbances is not None and disturbances.any else None
+        ),
+        "disturbance_observer": bool(disturbance_observer),
+        "mismatch": mismatch,
+    }
+    folder = None
+    done: list[dict] = []
+    if out is not None:
+        folder = prepare_folder(
+            out, overwrite=overwrite, markers=SWEEP_FILES, allow_existing=resume
+        )
+        done = _resumed_runs(folder, config) if resume else []
+    finished = {(r["noise"], r["seed"]) for r in done}
+    tasks = [(n, s) for n in noises for s in seed_list if (n, s) not in finished]
+    runs, interrupted = _run_all(tasks, config, folder, resume, workers, scheduler, progress)
+    runs = sorted(done + runs, key=lambda r: (r["noise"], r["seed"]))
+    result = SweepResult(runs, aggregate(runs), interrupted, skipped=len(done))
+    if folder is not None:
+        result.paths = {"runs": folder / "runs.csv", **_write_table(result.table, runs, folder)}
+        if mismatch > 0 and runs:
+            result.paths["mismatch_plot"] = folder / "mismatch.png"
+            _save(mismatch_figure(runs, mismatch), result.paths["mismatch_plot"])
+    return result
+
+
+def _check_sweep(noises, seeds, workers, resume, overwrite, out, scheduler):
+    """The noise levels and seeds of a sweep, its options checked before any run."""
     from ..sim.options import check_noise
 
     noises = [float(n) for n in noises]
@@ -520,46 +560,28 @@ def sweep(
         raise InputError("resume needs an output folder, and excludes overwrite")
     if scheduler is not None:
         check_scheduler(scheduler)
-    check_mismatch(mismatch)
-    if disturbances is not None and not isinstance(disturbances, Disturbances):
-        raise InputError(
-            f"disturbances must be a flypar.Disturbances, got {type(disturbances).__name__}"
-        )
-    param_dict = asdict(params) if params is not None else None
-    gain_dict = asdict(gains) if gains is not None else None
-    plant_dict = asdict(plant_params) if plant_params is not None else None
-    disturbance_dict = (
-        asdict(disturbances) if disturbances is not None and disturbances.any else None
-    )
-    config = {
-        "t_e": t_e,
-        "duration": duration,
-        "params": param_dict,
-        "gains": gain_dict,
-        "plant_params": plant_dict,
-        "disturbances": disturbance_dict,
-        "disturbance_observer": bool(disturbance_observer),
-        "mismatch": mismatch,
-    }
-    folder = None
-    done: list[dict] = []
-    if out is not None:
-        folder = prepare_folder(
-            out, overwrite=overwrite, markers=SWEEP_FILES, allow_existing=resume
-        )
-        done = _resumed_runs(folder, config) if resume else []
-    finished = {(r["noise"], r["seed"]) for r in done}
-    tasks = [(n, s) for n in noises for s in seed_list if (n, s) not in finished]
-    runs_file = None
-    if folder is not None:
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "sweep.json").write_text(json.dumps(config, indent=2) + "\n")
-        appending = resume and (folder / "runs.csv").exists()
-        runs_file = (folder / "runs.csv").open("a" if appending else "w", newline="")
-        columns = RUN_FIELDS + (tuple(plant_columns(RobotParams())) if mismatch > 0 else ())
-        writer = csv.DictWriter(runs_file, fieldnames=columns)
-        if not appending:
-            writer.writeheader()
+    return noises, seed_list
+
+
+def _runs_writer(folder: Path | None, config: dict, resume: bool):
+    """``runs.csv``, open to append each finished run (and ``sweep.json``), or (None, None)."""
+    if folder is None:
+        return None, None
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "sweep.json").write_text(json.dumps(config, indent=2) + "\n")
+    appending = resume and (folder / "runs.csv").exists()
+    handle = (folder / "runs.csv").open("a" if appending else "w", newline="")
+    mismatched = tuple(plant_columns(RobotParams())) if config["mismatch"] > 0 else ()
+    writer = csv.DictWriter(handle, fieldnames=RUN_FIELDS + mismatched)
+    if not appending:
+        writer.writeheader()
+    return handle, writer
+
+
+def _run_all(tasks, config, folder, resume, workers, scheduler, progress):
+    """Run every (noise, seed) of ``tasks`` on local processes or a Dask cluster, appending
+    each finished run to ``runs.csv``; (the runs, whether Ctrl-C stopped it)."""
+    runs_file, writer = _runs_writer(folder, config, resume)
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -568,16 +590,10 @@ def sweep(
     runs: list[dict] = []
     interrupted = False
     client = pool = None
-    arguments = (
-        t_e,
-        duration,
-        param_dict,
-        gain_dict,
-        plant_dict,
-        disturbance_dict,
-        bool(disturbance_observer),
-        mismatch,
-    )
+    arguments = tuple(
+        config[k]
+        for k in ("t_e", "duration", "params", "gains", "plant_params", "disturbances")
+    ) + (config["disturbance_observer"], config["mismatch"])
     try:
         if not tasks:
             completed = []
@@ -595,7 +611,7 @@ def sweep(
         for future in completed:
             row = future.result()
             runs.append(row)
-            if runs_file is not None:
+            if writer is not None:
                 writer.writerow(row)
                 runs_file.flush()
             if bar is not None:
@@ -611,14 +627,7 @@ def sweep(
             client.close()
         if runs_file is not None:
             runs_file.close()
-    runs = sorted(done + runs, key=lambda r: (r["noise"], r["seed"]))
-    result = SweepResult(runs, aggregate(runs), interrupted, skipped=len(done))
-    if folder is not None:
-        result.paths = {"runs": folder / "runs.csv", **_write_table(result.table, runs, folder)}
-        if mismatch > 0 and runs:
-            result.paths["mismatch_plot"] = folder / "mismatch.png"
-            _save(mismatch_figure(runs, mismatch), result.paths["mismatch_plot"])
-    return result
+    return runs, interrupted
 
 
 def _resumed_runs(folder: Path, config: dict) -> list[dict]:
