@@ -471,7 +471,7 @@ NB_MODULE(_kernel, m) {
         return std::make_tuple(f.rows, f.reason, f.message, f.value);
       });
 
-  // flypar.envs.FlyparVectorEnv.step: Loop.act for each robot, on `threads` threads
+  // flypar/envs/vector.py, FlyparVectorEnv.step: Loop.act for each robot, on `threads` threads
   // with the GIL released. Row i of each array is robot i's; `active[i]` false skips it.
   m.def(
       "act_batch",

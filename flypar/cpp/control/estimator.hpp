@@ -1,7 +1,7 @@
 // State estimation from the measured q9: nine steady-state Kalman filters with the
 // model's prediction, and the disturbance estimate b (paper §5.1).
 // Mirrors flypar/control/estimator.py (StateEstimator.update); the gains come from
-// flypar.estimator.steady_state_gain(_with_disturbance), computed once in Python.
+// flypar.control.estimator.steady_state_gain(_with_disturbance), computed once in Python.
 #pragma once
 
 #include "robot/model.hpp"

@@ -1,13 +1,13 @@
 // Butterworth low-pass filters and filtered differentiation (paper §5.1).
 // Mirrors flypar/control/filters.py (LowPass, FilteredDerivative); the sections come from
-// flypar.filters.butterworth_sections.
+// flypar.control.filters.butterworth_sections.
 #pragma once
 
 #include <Eigen/Core>
 
 namespace flypar {
 
-// flypar.filters.LowPass on N channels: direct form II transposed, sections [b0 b1 b2 a1 a2].
+// flypar.control.filters.LowPass on N channels: direct form II transposed, sections [b0 b1 b2 a1 a2].
 template <int N>
 class LowPass {
  public:
@@ -42,7 +42,7 @@ class LowPass {
   Eigen::MatrixXd state_;  // rows 2i, 2i+1: the two states of section i
 };
 
-// flypar.filters.FilteredDerivative with second=True: backward differences, each low-passed.
+// flypar.control.filters.FilteredDerivative with second=True: backward differences, each low-passed.
 template <int N>
 class FilteredDerivative {
  public:

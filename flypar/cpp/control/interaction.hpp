@@ -10,17 +10,17 @@
 
 namespace flypar {
 
-// flypar.interaction.CONTACT_FORCE_THRESHOLD, ESTIMATED_FORCE_THRESHOLD, CONTACT_TOLERANCE,
+// flypar.control.interaction.CONTACT_FORCE_THRESHOLD, ESTIMATED_FORCE_THRESHOLD, CONTACT_TOLERANCE,
 // TOUCH_SPEED
 constexpr double CONTACT_FORCE_THRESHOLD = 0.1;
 constexpr double ESTIMATED_FORCE_THRESHOLD = 1.0;
 constexpr double CONTACT_TOLERANCE = 1e-2;
 constexpr double TOUCH_SPEED = 3e-3;
 
-// flypar.trajectory.smooth_step: s, s', s'' of the degree-9 rest-to-rest profile.
+// flypar.control.trajectory.smooth_step: s, s', s'' of the degree-9 rest-to-rest profile.
 void smooth_step(double tau, double& s, double& ds, double& dds);
 
-// flypar.interaction.PushPlan, as the task reads it.
+// flypar.control.interaction.PushPlan, as the task reads it.
 struct PushPlan {
   double force = 2.0, phi = 0.0, q21 = 0.0, standoff = 0.02, approach_speed = 0.02;
   double approach_limit = 0.05, ramp_time = 1.0, slide = 0.2, slide_time = 4.0;

@@ -1,5 +1,5 @@
 // Rotor allocation (paper §3.1): the mixer, its inverse and the rotor limits.
-// Mirrors flypar/robot/allocation.py (Mixer); the matrices come from flypar.allocation.mixer_matrix.
+// Mirrors flypar/robot/allocation.py (Mixer); the matrices come from flypar.robot.allocation.mixer_matrix.
 #pragma once
 
 #include <algorithm>

@@ -10,7 +10,7 @@
 
 namespace flypar {
 
-// flypar.dynamics.TickTerms: every model term one tick of the cascade needs.
+// flypar.robot.dynamics.TickTerms: every model term one tick of the cascade needs.
 struct TickTerms {
   Mat4 M_t;                                // (4, 4) eq. (11), at the plane's projection
   Vec4 c_t;                                // (4,) eq. (11)
@@ -25,7 +25,7 @@ struct TickTerms {
   double x_G = 0.0, vx_G = 0.0;            // CoM along x (m) and its rate (m/s)
 };
 
-// Evaluates TickTerms (flypar.dynamics.tick_terms); owns its Pinocchio Data.
+// Evaluates TickTerms (flypar.robot.dynamics.tick_terms); owns its Pinocchio Data.
 class TermsEvaluator {
  public:
   explicit TermsEvaluator(RobotPtr robot);

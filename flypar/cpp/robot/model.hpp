@@ -24,22 +24,22 @@ using Vec9 = Eigen::Matrix<double, 9, 1>;
 using Mat4 = Eigen::Matrix4d;
 using Mat9 = Eigen::Matrix<double, 9, 9>;
 
-// Index of each paper coordinate in q9 (flypar.model.X ... PHI2).
+// Index of each paper coordinate in q9 (flypar.robot.model.X ... PHI2).
 enum Coordinate : int { X = 0, Y, Z, PSI, THETA, PHI, Q21, PHI1, PHI2 };
-// q_p = [y, z, φ, q21] and q_a = [ψ, θ, φ1, φ2] (flypar.model.Q_P, Q_A).
+// q_p = [y, z, φ, q21] and q_a = [ψ, θ, φ1, φ2] (flypar.robot.model.Q_P, Q_A).
 constexpr int Q_P[4] = {Y, Z, PHI, Q21};
 constexpr int Q_A[4] = {PSI, THETA, PHI1, PHI2};
 
 using ConstraintModels = std::vector<pinocchio::RigidConstraintModel>;
 using ConstraintDatas = std::vector<pinocchio::RigidConstraintData>;
 
-// Where each joint sits in Pinocchio's q (17) and v (15): flypar.model._Indices.
+// Where each joint sits in Pinocchio's q (17) and v (15): flypar.robot.model._Indices.
 struct Indices {
   int root_q, root_v, joint1_q, joint1_v, joint3_q, joint3_v;
   int drone2_q, drone2_v, joint2_q, joint2_v;
 };
 
-// The robot built from the URDF text flypar.urdf.urdf_string generates (flypar.model.Robot).
+// The robot built from the URDF text flypar.robot.urdf.urdf_string generates (flypar.robot.model.Robot).
 struct Robot {
   Robot(const std::string& urdf_xml, double gravity, double drone_mass);
 

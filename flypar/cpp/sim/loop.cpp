@@ -1,4 +1,5 @@
-// Mirrors flypar/sim/loop.py: SimulationLoop.step (tick, then advance or last_row).
+// Mirrors flypar/sim/loop.py: SimulationLoop.step (tick, then advance or last_row), and
+// flypar/envs/episode.py: PythonEpisode (a held action, its reward and observation).
 #include "sim/loop.hpp"
 
 #include <algorithm>

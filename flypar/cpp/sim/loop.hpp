@@ -1,7 +1,8 @@
 // The closed loop of paper §5 at 1 kHz for the built-in scenarios (stabilise, square, any
 // Trajectory, with disturbances and walls, and the push with its task): sensors,
 // estimator, cascade and plant, filling the log's arrays in place.
-// Mirrors flypar/sim/loop.py (SimulationLoop.step: tick, then advance or last_row).
+// Mirrors flypar/sim/loop.py (SimulationLoop.step: tick, then advance or last_row) and
+// flypar/envs/episode.py (PythonEpisode: a policy's action held over several periods).
 #pragma once
 
 #include <string>
@@ -46,7 +47,7 @@ struct LoopFailure {
   double value = 0.0;   // the effector error (m) or q21 (rad)
 };
 
-// What an action held over several control periods gave (flypar.envs.FlyparEnv.step).
+// What an action held over several control periods gave (flypar/envs/episode.py: PythonEpisode.act).
 struct ActionStep {
   int k = 0;                // the last tick ticked: the observation's
   double reward = 0.0;      // summed over the periods run
@@ -62,17 +63,17 @@ class Loop {
   // Runs ticks [begin, end) (each: measure, estimate, control, log, advance the plant);
   // returns the first tick not run (end, or the tick after a failure).
   int run(int begin, int end);
-  // FlyparEnv.reset: tick 0 alone (measure, estimate, control, log); false on a failure.
+  // PythonEpisode.start: tick 0 alone (measure, estimate, control, log); false on a failure.
   bool start() { return tick(0); }
-  // FlyparEnv.step: from tick k (ticked), for up to `count` periods: the action replaces
+  // PythonEpisode.act: from tick k (ticked), for up to `count` periods: the action replaces
   // the cascade's command of the tick (`residual`: is added to it), the plant advances,
   // the next period is ticked. `force_max` (N) scales the reward's effort term.
   ActionStep act(int k, int count, const Vec8& action, bool residual, double force_max);
   // Ends the run at tick k (ticked): its last row, as SimulationLoop.last_row.
   void finish(int k);
-  // FlyparEnv._observation of the last tick ticked, k: 30 values (32 for the push).
+  // PythonEpisode.observation of the last tick ticked, k: 30 values (32 for the push).
   void observe(int k, double* out) const;
-  // FlyparEnv._reward of period k (its row of the log complete).
+  // PythonEpisode.reward of period k (its row of the log complete).
   double reward(int k, double force_max) const;
   const LoopFailure& failure() const { return failure_; }
   int last_tick() const { return n_; }  // the run's last tick (the push ends it early)

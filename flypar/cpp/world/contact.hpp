@@ -10,7 +10,7 @@
 
 namespace flypar {
 
-// flypar.contact.FRICTION_VELOCITY (m/s)
+// flypar.world.contact.FRICTION_VELOCITY (m/s)
 constexpr double FRICTION_VELOCITY = 5e-3;
 
 struct Wall {
@@ -38,7 +38,7 @@ struct Wall {
 };
 using Walls = std::vector<Wall>;
 
-// flypar.contact.contact_force: the sum of the walls' forces.
+// flypar.world.contact.contact_force: the sum of the walls' forces.
 inline Vec3 contact_force(const Walls& walls, const Vec3& p, const Vec3& v) {
   Vec3 total = Vec3::Zero();
   for (const Wall& wall : walls) total += wall.force(p, v);

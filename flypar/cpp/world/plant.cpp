@@ -15,7 +15,7 @@
 namespace flypar {
 
 namespace {
-constexpr double RESIDUAL_BOUND = 1e-6;  // flypar.plant.RESIDUAL_BOUND (m, rad)
+constexpr double RESIDUAL_BOUND = 1e-6;  // flypar.world.plant.RESIDUAL_BOUND (m, rad)
 }
 
 Plant::Plant(RobotPtr robot, double dt, int substeps, Scheme scheme, Mixer mixer, Walls walls)

@@ -14,7 +14,7 @@
 
 namespace flypar {
 
-// flypar.disturbances.RotorLag: exact first-order lag over a period held constant.
+// flypar.world.disturbances.RotorLag: exact first-order lag over a period held constant.
 struct RotorLag {
   bool on = false;
   double decay = 0.0, mean_weight = 0.0;
@@ -33,7 +33,7 @@ struct RotorLag {
   }
 };
 
-// Integration schemes of flypar.plant.SCHEMES.
+// Integration schemes of flypar.world.plant.SCHEMES.
 enum class Scheme { RK4, RK2, Euler, RK4Naive };
 
 // A SimulationError of the plant: "nan" or "loop_residual", with its message.
