@@ -577,7 +577,8 @@ def _mismatch(text: str) -> float:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .studies.sweep import markdown, sweep
+    from .studies.sweep import sweep
+    from .studies.sweep_tables import markdown
 
     result = sweep(
         args.noise if args.noise is not None else ([1e-3] if args.mismatch else [1e-3, 3e-3, 1e-2]),

@@ -379,7 +379,7 @@ def test_fig7_magnifies_the_error_and_fig8_names_it(robot_d):
 
 
 def test_sweep_figure_marks_a_noise_level_without_success():
-    from flypar.studies.sweep import aggregate, markdown, sweep_figure
+    from flypar.studies.sweep_tables import aggregate, markdown, sweep_figure
 
     runs = [
         {"noise": 1e-3, "seed": 0, "status": "ok", "effector_rms_mm": 0.5,

@@ -10,7 +10,8 @@ import pytest
 
 import flypar
 from flypar.cli import main
-from flypar.studies.sweep import aggregate, markdown, mismatched_params, read_runs, run_one, sweep
+from flypar.studies.sweep import mismatched_params, read_runs, run_one, sweep
+from flypar.studies.sweep_tables import aggregate, markdown
 
 
 def _help(capsys, command: str) -> str:
