@@ -36,6 +36,10 @@ def _best(function, repeats: int) -> float:
     return max(ticks / seconds for ticks, seconds in (function() for _ in range(repeats)))
 
 
+def _met(ok: bool) -> str:
+    return "yes" if ok else "NO (a shared machine varies by up to 2×: run it again)"
+
+
 def loop_steps(duration) -> tuple[int, float]:
     loop = flypar.build_loop("square", duration=duration)
     start = time.perf_counter()
@@ -100,17 +104,24 @@ def run(duration=None, repeats: int = 2, robots=(2, 4, 8), out=None, quiet=False
     }
     path = write("stepping", figures, out)
     if not quiet:
-        loop_rate = f"{figures['loop_step_ticks_per_s']:.0f}"
+        loop_rate = figures["loop_step_ticks_per_s"]
         rows = [
-            ("compiled loop, step() per period", loop_rate, "≥ 20k"),
-            ("Square-v0, hold 1", f"{single[1]:.0f}", "≥ 20k"),
-            ("Square-v0, hold 10", f"{single[10]:.0f}", "≥ 25k"),
+            ("compiled loop, step() per period", loop_rate, 20000),
+            ("Square-v0, hold 1", single[1], 20000),
+            ("Square-v0, hold 10", single[10], 25000),
         ]
+        rows = [(what, f"{rate:.0f}", f"≥ {target / 1e3:g}k", _met(rate >= target))
+                for what, rate, target in rows]  # fmt: skip
         rows += [
-            (f"vector env, {n} robots, hold 10", f"{rate:.0f} ({rate / single[10]:.2f}×)", "≥ 1.6×")
+            (
+                f"vector env, {n} robots, hold 10",
+                f"{rate:.0f} ({rate / single[10]:.2f}×)",
+                "≥ 1.6×",
+                _met(rate / single[10] >= 1.6),
+            )
             for n, rate in vectors.items()
         ]
-        print(table(rows, ("what", "ticks/s", "target")))
+        print(table(rows, ("what", "ticks/s", "target", "met")))
         print(f"simulate('square'): {figures['real_time_factor']:.1f}× real time (target ≥ 25)")
         print(f"wrote {path}")
     return figures

@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike
 from .control.cascade import ContactReference, ControllerSettings, ControlOutput, pd_gains
 from .control.estimator import EstimatorSettings, StateEstimator
 from .control.filters import butterworth_sections
-from .errors import EngineError, InputError, SimulationError
+from .errors import EngineError, InputError, SimulationError, SingularityError
 from .robot.allocation import Mixer, Saturation
 from .robot.dynamics import total_mass
 from .robot.robot import Robot
@@ -205,6 +205,8 @@ class CompiledController:
             values = self.kernel.step(
                 q9, v9, q_p_desired, qd_p_desired, qdd_p_desired, disturbance, reference, tool_force
             )
+        except OverflowError as exc:  # a state the cascade cannot invert: never a silent NaN
+            raise SingularityError(f"{exc} (reset() it before its next tick)") from None
         except (TypeError, ValueError):  # name what is wrong, or convert (lists, ints)
             values = self.kernel.step(
                 _vector(q9, 9, "q9"),

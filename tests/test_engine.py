@@ -355,6 +355,23 @@ def test_the_compiled_plant_stops_on_a_state_gone_infinite(robot):
         plant.step(wrenches=np.full((2, 6), 1e300))
 
 
+def test_the_compiled_cascade_never_returns_a_silent_nan(robot):
+    """At q21 = 0 (the links aligned) or an absurd rate its output is not finite: refused."""
+    q9 = flypar.default_configuration()
+    singular = q9.copy()
+    singular[6] = 0.0
+    controller = CompiledController(robot)
+    q_p = q9[list(flypar.Q_P)]
+    zeros = np.zeros(4)
+    with pytest.raises(flypar.SingularityError, match=r"not finite.*\|sin q21\| = 0.000000"):
+        controller.step(singular, np.zeros(9), q_p, zeros, zeros)
+    with pytest.raises(flypar.SingularityError, match="not finite.*reset"):
+        controller.step(q9, np.full(9, 1e300), q_p, zeros, zeros)
+    controller.reset()  # its filters forget the bad tick
+    out = controller.step(q9, np.zeros(9), q_p, zeros, zeros)
+    assert np.all(np.isfinite(out.rotor_forces))
+
+
 def test_a_kernel_exception_arrives_with_its_message(robot):
     kernel = engine.kernel()
     with pytest.raises(ValueError, match="unknown scheme"):

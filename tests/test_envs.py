@@ -252,3 +252,23 @@ def test_the_vector_environment_is_made_by_gymnasium_and_refuses_what_is_not_com
         envs.unwrapped.step(np.zeros(8))
     with pytest.raises(flypar.InputError, match="num_envs must be a positive"):
         FlyparVectorEnv(0)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_a_step_after_the_end_is_refused_and_the_result_kept(engine):
+    env = gymnasium.make("flypar/Square-v0", t_e=1.0, hold=10, engine=engine)
+    env.reset(seed=0)
+    terminated = False
+    while not terminated:  # t_e = 1 s: the rotor limits give out at 3.9 s
+        _, _, terminated, truncated, info = env.step(np.zeros(8))
+        assert not truncated
+    kept = info["result"]
+    assert "rotor limits" in kept.summary["diverged"]["message"] + str(
+        kept.summary["diverged"]["cause"]["message"]
+    )
+    with pytest.raises(flypar.SimulationError, match="the episode has ended .* call reset"):
+        env.step(np.zeros(8))
+    again = env.unwrapped.result()
+    assert np.array_equal(again.q, kept.q) and again.summary["diverged"] == kept.summary["diverged"]
+    env.reset(seed=1)
+    assert env.step(np.zeros(8))[4]["tick"] == 10

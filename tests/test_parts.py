@@ -186,3 +186,30 @@ def test_unknown_and_misplaced_keywords_are_named():
         flypar.Square(t_e=-1.0)
     with pytest.raises(flypar.InputError, match="task must be a flypar.Task"):
         flypar.Run("square")
+
+
+class Duck:
+    """Just the shape the docs give: start, end and evaluate (no base class)."""
+
+    start, end = 1.0, 2.0
+
+    def __init__(self, shape=(4,), bad_time=None):
+        self.shape, self.bad_time = shape, bad_time
+
+    def evaluate(self, times):
+        times = np.asarray(times, dtype=float)
+        q = np.tile(START_Q_P[: self.shape[0]], (len(times), 1))
+        if self.bad_time is not None:
+            q[times >= self.bad_time, 1] = np.nan
+        return q, np.zeros_like(q), np.zeros_like(q)
+
+
+def test_a_trajectory_of_the_docs_shape_needs_no_base_class_and_a_bad_one_is_named(tmp_path):
+    held = flypar.Run(flypar.Follow(Duck(), duration=2.5)).simulate()
+    assert held.summary["window_s"] == [1.0, 2.0] and held.summary["scenario"] == "follow"
+    _same_log(held, flypar.simulate("stabilise", duration=2.5))  # the same reference: a hold
+    assert "fig7_path" in held.save(tmp_path / "run", replay=False)
+    with pytest.raises(flypar.InputError, match=r"Duck.evaluate\(times\) must give .*\(\d+, 4\)"):
+        flypar.Run(flypar.Follow(Duck(shape=(3,)))).loop()
+    with pytest.raises(flypar.InputError, match="Duck.evaluate gives a q_p that is not finite"):
+        flypar.Run(flypar.Follow(Duck(bad_time=1.5))).loop()

@@ -386,7 +386,8 @@ def test_a_square_that_flies_at_its_limits_reports_its_worst_rotor(robot_r):
     k = int(round(worst["time_s"] / 1e-3))
     assert result.rotor_forces_commanded[k, worst["index"]] == worst["commanded_N"]
     assert abs(worst["commanded_N"] - worst["limit_N"]) == pytest.approx(sat["worst_excess_N"])
-    assert f"({worst['rotor']} at " in flypar.sim.summary_table(result.summary)
+    line = f"worst: {worst['rotor']} asked {worst['commanded_N']:.3f} N at {worst['time_s']:.3f} s"
+    assert line in flypar.sim.summary_table(result.summary)
 
 
 def test_a_square_driven_into_the_singular_band_says_so(robot_r):

@@ -7,7 +7,7 @@ reference, and returns the eight rotor forces. Everything else stays as it is: t
 sensors, flypar's state estimator (which predicts with the model's response to your
 rotor forces), the plant (compiled or Python), the log, the summary and the checks. A
 controller of one's own runs in Python, so the loop runs at Python's speed around the
-engine's compiled parts. docs/custom.md has an example (a PD on the chain);
+engine's compiled parts. docs/custom.md has an example (a PD on the drones' rolls);
 :class:`flypar.CascadeController` is flypar's own controller.
 """
 

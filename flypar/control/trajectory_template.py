@@ -43,4 +43,42 @@ class TrajectoryTemplate:
         return position[0], rate[0], acceleration[0]
 
 
-__all__ = ["TrajectoryTemplate"]
+def moves(trajectory) -> bool:
+    """Whether a trajectory of this shape moves: its ``moves``, or ``end > start``."""
+    flag = getattr(trajectory, "moves", None)
+    return bool(trajectory.end > trajectory.start) if flag is None else bool(flag)
+
+
+def evaluate_checked(trajectory, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``trajectory.evaluate(times)``, refused unless it is three finite (N, 4) arrays.
+
+    Raises
+    ------
+    InputError
+        Naming what ``evaluate`` gave, or the first time (s) and quantity not finite.
+    """
+    from ..errors import InputError
+
+    times = np.asarray(times, dtype=float)
+    name = type(trajectory).__name__
+    try:
+        arrays = tuple(np.asarray(a, dtype=float) for a in trajectory.evaluate(times))
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}.evaluate(times) must give q_p, q̇_p, q̈_p: {exc}") from None
+    shapes = [a.shape for a in arrays]
+    if len(arrays) != 3 or any(shape != (len(times), 4) for shape in shapes):
+        raise InputError(
+            f"{name}.evaluate(times) must give (q_p, q̇_p, q̈_p), each ({len(times)}, 4) "
+            f"for {len(times)} times, got shapes {shapes}"
+        )
+    for what, array in zip(("q_p", "q̇_p", "q̈_p"), arrays, strict=True):
+        bad = np.flatnonzero(~np.isfinite(array).all(axis=1))
+        if bad.size:
+            raise InputError(
+                f"{name}.evaluate gives a {what} that is not finite at t = {times[bad[0]]:g} s: "
+                f"{array[bad[0]]}"
+            )
+    return arrays
+
+
+__all__ = ["TrajectoryTemplate", "evaluate_checked", "moves"]

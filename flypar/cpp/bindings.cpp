@@ -210,6 +210,13 @@ NB_MODULE(_kernel, m) {
             m << o.rotor_forces, o.thrusts, o.torques, o.attitude_desired,
                 o.attitude_rate_desired, o.attitude_acceleration_desired, o.u_p, o.u_a,
                 o.chain_forces, o.com, o.predicted_acceleration, o.contact_force;
+            if (!m.allFinite()) {  // never a silent NaN: the state is one the cascade cannot invert
+              delete[] out;
+              throw std::overflow_error(
+                  "the cascade's output is not finite at this state (|sin q21| = " +
+                  std::to_string(std::abs(std::sin(q[Q21]))) +
+                  "): it is at the Type-2 singularity or out of range");
+            }
             nb::capsule owner(out, [](void* p) noexcept { delete[] static_cast<double*>(p); });
             return nb::ndarray<nb::numpy, double, nb::shape<OUTPUT_SIZE>>(out, {OUTPUT_SIZE},
                                                                            owner);

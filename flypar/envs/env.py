@@ -41,7 +41,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from ..sim import Result, build_loop, simulate
 from .episode import episode, observation_size
 from .render import FRAME_SIZE, Frames
@@ -161,6 +161,12 @@ class FlyparEnv(gymnasium.Env):
         if u.shape != (8,) or not math.isfinite(u.sum()):  # NaN and inf propagate to the sum
             raise InputError(f"an action is 8 finite rotor forces (N), got {action!r}")
         run = self._episode
+        if run.over:
+            raise SimulationError(
+                f"the episode has ended (at t = {run.time():.3f} s): call reset() to start "
+                "another; result() still gives this one",
+                run.time(),
+            )
         reward, terminated, truncated = run.act(u, self.hold)
         info = {"t": run.time(), "tick": run.k}
         if terminated or truncated:

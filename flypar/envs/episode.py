@@ -46,6 +46,8 @@ class PythonEpisode:
         self.k = 0
         """The last tick ticked: the observation's."""
         self.failure: tuple | None = None
+        self.over = False
+        """Whether the episode has ended (terminated or truncated): no step after it."""
         self.force_max = loop.robot.params.rotor_force_max
         self.scenario = loop.options.scenario
         self.started = time.perf_counter()
@@ -88,6 +90,7 @@ class PythonEpisode:
         if self.k >= run.n and not terminated:
             truncated = True
         self.failure = failure
+        self.over = terminated or truncated
         return reward, terminated, truncated
 
     def observation(self) -> np.ndarray:
@@ -165,6 +168,7 @@ class KernelEpisode(PythonEpisode):
         )
         if terminated or truncated:
             self.sync()
+        self.over = terminated or truncated
         return reward, terminated, truncated
 
     def sync(self) -> None:

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from ..control.trajectory import Trajectory
+from ..control.trajectory_template import evaluate_checked, moves
 from ..errors import InputError, ParameterError, TrajectoryError
 from ..robot.kinematics import SINGULARITY_THRESHOLD
 from ..robot.model import Q_P
@@ -135,7 +136,7 @@ def check_trajectory(
                 float(points[0, i]),
             )
     times = np.arange(0.0, duration + 0.5 * CHECK_PERIOD, CHECK_PERIOD)
-    if trajectory.moves:
+    if moves(trajectory):
         times = np.union1d(times, when[when <= duration])
     clearance = 2.0 * robot.params.arm_length
     q9 = np.zeros(9)
@@ -172,7 +173,7 @@ def _key_points(trajectory, duration: float) -> tuple[np.ndarray, np.ndarray, st
     if isinstance(trajectory, Trajectory):
         return trajectory.waypoints, trajectory.waypoint_times, "waypoint"
     times = np.arange(0.0, duration + 0.5 * KEY_POSE_PERIOD, KEY_POSE_PERIOD)
-    return np.asarray(trajectory.evaluate(times)[0], dtype=float), times, "sample"
+    return evaluate_checked(trajectory, times)[0], times, "sample"
 
 
 def key_poses(trajectory, duration: float) -> np.ndarray:
@@ -206,7 +207,7 @@ def summary_window(
             raise InputError(f"window must be two times 0 ≤ start < end (s), got {window!r}")
         reason = "set by the caller"
         full = (start, end)
-    elif trajectory.moves:
+    elif moves(trajectory):
         full = (trajectory.start, trajectory.end)
         reason = "the trajectory's motion"
     else:
@@ -215,8 +216,8 @@ def summary_window(
     start, end = full[0], min(full[1], duration)
     if end - start < MIN_WINDOW - 1e-9:
         return (0.0, duration), (
-            f"the whole run: it ends at {duration:g} s, before {reason} "
-            f"({full[0]:g}–{full[1]:g} s) has {MIN_WINDOW:g} s in it"
+            f"the whole run: it ends at {duration:g} s, before the window {full[0]:g}–"
+            f"{full[1]:g} s ({reason}) has {MIN_WINDOW:g} s in it"
         )
     if end < full[1]:
         reason += f", cut at the run's end (it runs {full[0]:g}–{full[1]:g} s)"
@@ -277,7 +278,7 @@ def check_start_clear(robot: Robot, start_q9: np.ndarray, walls) -> None:
             raise ParameterError(
                 f"environment[{k}]",
                 wall,
-                f"the tool's start position {tuple(np.round(start_q9[:3], 4))} m is "
+                f"the tool's start position {tuple(round(float(x), 4) for x in start_q9[:3])} m is "
                 f"{depth * 1e3:.1f} mm behind the wall's face: the start pose penetrates it",
             )
     for body, clearance in robot_clearance(robot, start_q9, walls).items():

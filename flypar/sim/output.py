@@ -29,6 +29,7 @@ def prepare_folder(
     overwrite: bool = False,
     markers: Sequence[str] = RUN_FILES,
     allow_existing: bool = False,
+    remedy: str = "choose another --out, or pass --overwrite to replace it",
 ) -> Path:
     """Check that ``path`` can receive a run's results (it is created when they are written).
 
@@ -43,6 +44,8 @@ def prepare_folder(
         File names that mean "this folder holds results".
     allow_existing : bool
         Accept existing results without ``overwrite`` (a sweep's ``resume``).
+    remedy : str
+        What the refusal tells the caller to do (the CLI's flags by default).
 
     Returns
     -------
@@ -62,8 +65,7 @@ def prepare_folder(
     if found and not (overwrite or allow_existing):
         raise OutputError(
             folder,
-            f"already holds another run ({', '.join(found)}); choose another --out, "
-            "or pass --overwrite to replace it",
+            f"already holds another run ({', '.join(found)}); {remedy}",
         )
     existing = folder
     while not existing.exists():  # the folder is created when the results are written

@@ -34,6 +34,7 @@ from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
 from ..control.trajectory import SQUARE_START, Trajectory, hold, square
+from ..control.trajectory_template import moves
 from ..engine import CompiledController, CompiledEstimator, CompiledPlant, check_engine
 from ..errors import InputError
 from ..robot.model import Q_P, default_configuration
@@ -205,7 +206,7 @@ class Task:
         (a hold: :data:`~flypar.sim.options.STABILISE_DURATION`)."""
         if self.duration is not None:
             return float(self.duration)
-        return trajectory.end + SQUARE_TAIL if trajectory.moves else STABILISE_DURATION
+        return trajectory.end + SQUARE_TAIL if moves(trajectory) else STABILISE_DURATION
 
 
 @dataclass(frozen=True)
@@ -246,7 +247,8 @@ class Follow(Task):
     def __post_init__(self) -> None:
         super().__post_init__()
         t = self.trajectory
-        if not (callable(getattr(t, "evaluate", None)) and hasattr(t, "start")):
+        shaped = callable(getattr(t, "evaluate", None)) and hasattr(t, "start")
+        if not (shaped and hasattr(t, "end")):
             raise InputError(
                 "trajectory must be a flypar.Trajectory or have its shape: start, end (s) and "
                 f"evaluate(times) (flypar.control.trajectory_template), got {type(t).__name__}"

@@ -124,7 +124,9 @@ class Result:
             ``out`` is a file, cannot be written, or holds another run and not ``overwrite``
             (:func:`flypar.sim.output.prepare_folder`).
         """
-        out = prepare_folder(out, overwrite=overwrite)
+        out = prepare_folder(
+            out, overwrite=overwrite, remedy="save it elsewhere, or with overwrite=True"
+        )
         out.mkdir(parents=True, exist_ok=True)
         for pattern in ("fig[0-9]_*.*", "push[0-9]_*.*"):
             for old in out.glob(pattern):

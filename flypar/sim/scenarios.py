@@ -150,12 +150,13 @@ def simulate(
     EngineError
         ``engine="compiled"`` when the compiled engine is not built (the message says how).
     InputError
-        Before the run: a bad option (a noise above :data:`NOISE_MAX`, a malformed ``window``).
+        Before the run: a bad option (a noise above :data:`~flypar.sim.options.NOISE_MAX`,
+        a malformed ``window``).
     ParameterError
         Before the run: rotors that cannot hold the robot up
         (:func:`flypar.sim.checks.check_flyable`); a bad wall, or a desired force
         that is not positive or beyond the robot's capability at the contact pose
-        (:func:`flypar.control.interaction.check_push`).
+        (:func:`flypar.sim.checks.check_push`).
     TrajectoryError
         Before the run: a desired trajectory that is unsafe or mistaken
         (:func:`flypar.sim.checks.check_trajectory`), or that would bring a link, a
@@ -209,9 +210,11 @@ def build_loop(scenario: str = "square", *, stepwise: bool = False, **options) -
         ``False`` (default): with the compiled engine on flypar's plant, every
         step runs inside the kernel (:class:`CompiledLoop`). ``True``: the Python
         loop around the engine's parts (:class:`SimulationLoop`), whose
-        :meth:`~SimulationLoop.tick` and :meth:`~SimulationLoop.advance` can be
-        called apart, so that the rotor forces can be changed between them (as
-        :mod:`flypar.envs` does). Both give the same log.
+        :meth:`~SimulationLoop.tick` (log tick ``loop.k``) and
+        :meth:`~SimulationLoop.advance` (the plant from it, with the rotor forces
+        given) can be called apart, so that the rotor forces can be changed between
+        them, as :mod:`flypar.envs.episode` does; the caller then moves ``loop.k`` on
+        by one (``step()`` does all three). Both give the same log.
 
     Examples
     --------

@@ -280,8 +280,8 @@ def summary_table(summary: dict) -> str:
         worst = sat["worst"]
         lines.append(
             f"{'rotor clipping':24s}{sat['ticks']:10d} ticks, {sat['first_time_s']:.3f}–"
-            f"{sat['last_time_s']:.3f} s, worst {sat['worst_excess_N']:.3f} N"
-            + (f" ({worst['rotor']} at {worst['time_s']:.3f} s)" if worst else "")
+            f"{sat['last_time_s']:.3f} s; worst: {worst['rotor']} asked "
+            f"{worst['commanded_N']:.3f} N at {worst['time_s']:.3f} s"
         )
     else:
         lines.append(f"{'rotor clipping':24s}{'none':>10s}")

@@ -266,7 +266,7 @@ def sweep(
     Parameters
     ----------
     noises : sequence of float
-        Noise half-widths (m or rad), each in [0, :data:`flypar.sim.NOISE_MAX`].
+        Noise half-widths (m or rad), each in [0, :data:`flypar.sim.options.NOISE_MAX`].
     seeds : int or sequence of int
         A count N (seeds 0 … N − 1) or the seeds themselves.
     t_e, duration, params, gains, plant_params, disturbances, disturbance_observer :
@@ -321,7 +321,12 @@ def sweep(
     done: list[dict] = []
     if out is not None:
         folder = prepare_folder(
-            out, overwrite=overwrite, markers=SWEEP_FILES, allow_existing=resume
+            out,
+            overwrite=overwrite,
+            markers=SWEEP_FILES,
+            allow_existing=resume,
+            remedy="choose another --out, pass --resume to run only its missing runs, or "
+            "--overwrite to replace it",
         )
         done = _resumed_runs(folder, config) if resume else []
     finished = {(r["noise"], r["seed"]) for r in done}

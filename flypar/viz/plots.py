@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..control.trajectory_template import moves
 from ..robot.model import PHI1, PHI2
 
 if TYPE_CHECKING:
@@ -132,13 +133,14 @@ def _corner_times(result) -> np.ndarray:
     """Times (s) of the trajectory's waypoints (the square's start and corners), in the run."""
     if not _moves(result):
         return np.zeros(0)
-    times = result.trajectory.waypoint_times
+    trajectory = result.trajectory  # one of one's own may have no waypoints: its motion's ends
+    times = getattr(trajectory, "waypoint_times", np.array([trajectory.start, trajectory.end]))
     return times[times <= result.t[-1] + 1e-9]
 
 
 def _moves(result) -> bool:
     """Whether the run followed a trajectory with edges (not a hold)."""
-    return result.trajectory is not None and result.trajectory.moves
+    return result.trajectory is not None and moves(result.trajectory)
 
 
 def _mark_corners(ax, result, labels: bool = False) -> None:

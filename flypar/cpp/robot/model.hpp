@@ -39,7 +39,7 @@ struct Indices {
   int drone2_q, drone2_v, joint2_q, joint2_v;
 };
 
-// The robot built from the URDF text flypar.robot.urdf.urdf_string generates (flypar.robot.model.Robot).
+// The robot built from the URDF text flypar.robot.urdf.urdf_string generates (flypar.robot.model.RobotModel).
 struct Robot {
   Robot(const std::string& urdf_xml, double gravity, double drone_mass);
 
