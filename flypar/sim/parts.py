@@ -69,9 +69,6 @@ from .options import (
 )
 from .result import Result, _resolve_params
 
-#: The control period (s): the controller runs at 1 kHz (docs/model.md).
-CONTROL_PERIOD = SimulationOptions.dt
-
 
 # -- what flies, and how it is controlled ------------------------------------------------
 @dataclass(frozen=True)
