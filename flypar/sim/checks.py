@@ -216,8 +216,8 @@ def summary_window(
     start, end = full[0], min(full[1], duration)
     if end - start < MIN_WINDOW - 1e-9:
         return (0.0, duration), (
-            f"the whole run: it ends at {duration:g} s, before the window {full[0]:g}–"
-            f"{full[1]:g} s ({reason}) has {MIN_WINDOW:g} s in it"
+            f"the whole run: it ends at {duration:g} s, before {full[0]:g}–{full[1]:g} s "
+            f"({reason}) has {MIN_WINDOW:g} s in it"
         )
     if end < full[1]:
         reason += f", cut at the run's end (it runs {full[0]:g}–{full[1]:g} s)"
