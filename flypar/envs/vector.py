@@ -75,6 +75,8 @@ class FlyparVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._episodes: list[KernelEpisode | None] = [None] * num_envs
+        self._kernels: list = [None] * num_envs
+        """Each robot's kernel loop, as act_batch takes them (kept with the episodes)."""
         self._observations = np.zeros((num_envs, size))
         self._k = np.zeros(num_envs, dtype=np.int32)
         self._rewards = np.zeros(num_envs)
@@ -85,6 +87,7 @@ class FlyparVectorEnv(VectorEnv):
     def _start(self, i: int, seed: int) -> None:
         loop = build_loop(self.scenario, seed=int(seed), **self.simulate_options)
         run = self._episodes[i] = KernelEpisode(loop, self.residual)
+        self._kernels[i] = loop._kernel
         self._observations[i] = run.start()
         self._k[i] = 0
 
@@ -120,7 +123,7 @@ class FlyparVectorEnv(VectorEnv):
         self._rewards[:] = 0.0
         self._terminated[:] = self._truncated[:] = False
         kernel().act_batch(
-            [run.loop._kernel for run in self._episodes],
+            self._kernels,
             self._k,
             self.hold,
             u,

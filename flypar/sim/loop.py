@@ -148,7 +148,7 @@ class SimulationLoop:
         try:
             while not self.done and self.k < end:
                 before = self.k
-                self._run(min(self.k + (KERNEL_CHUNK if bar is not None else end), end))
+                self._run(end if bar is None else min(self.k + KERNEL_CHUNK, end))
                 if bar is not None:
                     bar.update(self.k - before)
         finally:

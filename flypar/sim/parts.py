@@ -198,6 +198,10 @@ class Task:
         """The desired q_p of the task from the start pose ``start_q_p`` (4,)."""
         raise NotImplementedError
 
+    def default_controller(self) -> ControllerSettings:
+        """flypar's cascade settings when the vehicle gives none: the paper's."""
+        return ControllerSettings()
+
     def planned_duration(self, trajectory) -> float:
         """The run's length (s): :attr:`duration`, or the trajectory's end and 1 s more
         (a hold: :data:`~flypar.sim.options.STABILISE_DURATION`)."""
@@ -275,6 +279,10 @@ class Push(Task):
         super().__post_init__()
         if not isinstance(self.plan, PushPlan):
             raise InputError(f"plan must be a flypar.PushPlan, got {type(self.plan).__name__}")
+
+    def default_controller(self) -> ControllerSettings:
+        """At the robot's limits: a drone beyond them keeps its attitude (``keep_torques``)."""
+        return ControllerSettings(keep_torques=True)
 
     def planned_duration(self, trajectory=None) -> float:
         """The longest the run may take (s): it ends after the plan's tail."""
@@ -366,9 +374,7 @@ class Run:
         c = self.vehicle.controller
         if self.vehicle.custom:
             return None
-        if c is None:  # the push, at the robot's limits: keep the attitude
-            return ControllerSettings(keep_torques=isinstance(self.task, Push))
-        return c
+        return self.task.default_controller() if c is None else c
 
     def _plan(self, walls, start_q_p: np.ndarray):
         """The trajectory (and the push's task), and the options as the run uses them."""

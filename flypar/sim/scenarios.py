@@ -178,9 +178,10 @@ def run_from(scenario: str = "square", **options) -> Run:
     """
     options.pop("progress", None)
     o = _keywords(scenario, options)
+    task = _task(o)
     return Run(
-        task=_task(o),
-        vehicle=_vehicle(o),
+        task=task,
+        vehicle=_vehicle(o, task),
         world=_world(o),
         sensors=o.sensors
         or SensorSettings(
@@ -266,7 +267,7 @@ def _task(o: SimpleNamespace) -> Task:
     return Stabilise(duration=o.duration, window=o.window)
 
 
-def _vehicle(o: SimpleNamespace) -> Vehicle:
+def _vehicle(o: SimpleNamespace, task: Task) -> Vehicle:
     """What flies: the controller's model, its controller (settings) and estimator."""
     estimator = o.estimator or EstimatorSettings()
     if o.disturbance_observer is not None:
@@ -277,15 +278,14 @@ def _vehicle(o: SimpleNamespace) -> Vehicle:
         estimator = replace(estimator, disturbance_estimation=o.disturbance_observer)
     if is_custom(o.controller):
         return Vehicle(o.params, o.controller, estimator, o.robot)
-    settings = o.controller or ControllerSettings(
+    settings = o.controller or replace(
+        task.default_controller(),
         gains=o.gains or Gains(),
         perturbation_compensation=o.perturbation_compensation,
         dt=SimulationOptions.dt,
     )
     if o.mode is not None:
         settings = replace(settings, interaction=replace(settings.interaction, mode=o.mode))
-    if o.scenario == "push" and o.controller is None:  # at the robot's limits: keep the attitude
-        settings = replace(settings, keep_torques=True)
     return Vehicle(o.params, settings, estimator, o.robot)
 
 
