@@ -170,9 +170,17 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--rotor-lag",
         type=_non_negative,
-        default=0.0,
         metavar="S",
-        help="time constant of each rotor's first-order lag (s, default 0)",
+        help="time constant of each rotor's first-order lag (s), the robot's: the plant "
+        "lags by it and the controller knows it (default: --params', 0)",
+    )
+    group.add_argument(
+        "--plant-rotor-lag",
+        type=_non_negative,
+        metavar="S",
+        help="the plant's rotor time constant (s) when it is not the controller's "
+        "(default: --rotor-lag's); e.g. --plant-rotor-lag 0.03 alone: a lag the controller "
+        "is not told of",
     )
     group.add_argument(
         "--tool-force",
@@ -224,7 +232,6 @@ def _disturbances(args: argparse.Namespace):
 
     wind = args.wind or (0.0, 0.5)
     return Disturbances(
-        rotor_time_constant=args.rotor_lag,
         tool_force=args.tool_force or (0.0, 0.0, 0.0),
         tool_force_start=args.tool_force_start,
         tool_force_period=args.tool_force_period,
@@ -241,6 +248,22 @@ def _plant_params(args: argparse.Namespace):
     return None if args.plant_params is None else RobotParams.load(args.plant_params)
 
 
+def _robot_and_plant(args: argparse.Namespace):
+    """(params, plant_params) of a run: --params and --plant-params, with --rotor-lag (the
+    robot's: both) and --plant-rotor-lag (the plant's alone) applied."""
+    from dataclasses import replace
+
+    params, plant_params = _load_params(args), _plant_params(args)
+    if args.rotor_lag is not None:
+        params = replace(params, rotor_time_constant=args.rotor_lag)
+        if plant_params is not None:
+            plant_params = replace(plant_params, rotor_time_constant=args.rotor_lag)
+    if args.plant_rotor_lag is not None:
+        plant = params if plant_params is None else plant_params
+        plant_params = replace(plant, rotor_time_constant=args.plant_rotor_lag)
+    return params, plant_params
+
+
 def _progress(args: argparse.Namespace) -> bool:
     """Show a progress bar: not asked to be quiet, and the bar's stream is a terminal."""
     return not args.quiet and sys.stderr.isatty()
@@ -252,8 +275,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .sim.output import prepare_folder
 
     scenario = {"stabilize": "stabilise"}.get(args.command, args.command)
-    params, gains = _load_params(args), _load_gains(args)
-    plant_params, disturbances = _plant_params(args), _disturbances(args)
+    (params, plant_params), gains = _robot_and_plant(args), _load_gains(args)
+    disturbances = _disturbances(args)
     extra = {"t_e": args.te} if scenario == "square" else {}  # the others have no --te
     if scenario == "push":
         extra.update(_push_options(args))
@@ -585,9 +608,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         args.seeds,
         t_e=args.te,
         duration=args.duration,
-        params=_load_params(args) if args.params else None,
+        params=_robot_and_plant(args)[0] if args.params or args.rotor_lag is not None else None,
         gains=_load_gains(args) if (args.gains or args.gain) else None,
-        plant_params=_plant_params(args),
+        plant_params=_robot_and_plant(args)[1],
         disturbances=_disturbances(args),
         disturbance_observer=not args.no_disturbance_observer,
         mismatch=args.mismatch,

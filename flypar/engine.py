@@ -352,7 +352,6 @@ class CompiledPlant(PaperState):
         dt: float = 1e-3,
         substeps: int = DEFAULT_SUBSTEPS,
         scheme: str = "rk4",
-        rotor_time_constant: float = 0.0,
         environment=None,
     ) -> None:
         self.settings = PlantSettings(dt, substeps, scheme)
@@ -369,8 +368,8 @@ class CompiledPlant(PaperState):
             kernel_walls(self.environment),
         )
         self.rotor_lag = None
-        if rotor_time_constant > 0:
-            lag = RotorLag(rotor_time_constant, dt)
+        if robot.params.rotor_time_constant > 0:
+            lag = RotorLag(robot.params.rotor_time_constant, dt)
             self.kernel.set_rotor_lag(lag.decay, lag.mean_weight)
             self.rotor_lag = _LagState(self, lag.time_constant)
         self.saturations: list[Saturation] = []

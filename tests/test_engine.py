@@ -131,6 +131,10 @@ def test_the_estimator_equals_the_reference(rng, disturbance):
     ids=["rk4", "rk2", "euler", "rk4-naive", "rotor-lag", "wall"],
 )
 def test_one_plant_step_equals_the_reference(robot, rng, options):
+    options = dict(options)
+    if "rotor_time_constant" in options:  # the lag is the plant's robot's
+        lag = options.pop("rotor_time_constant")
+        robot = flypar.load_robot(flypar.RobotParams(rotor_time_constant=lag))
     reference, compiled = Plant(robot, **options), CompiledPlant(robot, **options)
     hover = flypar.hover_equilibrium(robot, [0.0, 1.5, np.pi / 3, np.pi / 3])
     for k in range(12):
@@ -216,8 +220,8 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
             "scenario": "square",
             "duration": 4.5,
             "encoder_counts": None,
+            "plant_params": flypar.RobotParams(rotor_time_constant=0.01),
             "disturbances": flypar.Disturbances(
-                rotor_time_constant=0.01,
                 tool_force=(0.0, 0.5, -0.3),
                 tool_force_start=3.2,
                 wind_std=0.2,

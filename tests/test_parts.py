@@ -24,8 +24,8 @@ def _same_log(a: flypar.Result, b: flypar.Result) -> None:
 
 @pytest.mark.parametrize("engine", ["compiled", "python"])
 def test_a_run_from_parts_is_the_run_of_the_keywords(robot, engine):
-    heavier = flypar.RobotParams(effector_mass=0.6)
-    lag = flypar.Disturbances(rotor_time_constant=0.02)
+    heavier = flypar.RobotParams(effector_mass=0.6, rotor_time_constant=0.02)
+    lag = flypar.Disturbances(measurement_delay=1)
     keywords = flypar.simulate(
         "square", duration=3.5, robot=robot, plant_params=heavier, disturbances=lag,
         noise=2e-3, seed=4, engine=engine,
@@ -38,7 +38,10 @@ def test_a_run_from_parts_is_the_run_of_the_keywords(robot, engine):
         engine=engine,
     ).simulate()
     _same_log(keywords, parts)
-    assert parts.summary["plant_differs"] == {"effector_mass": [0.5, 0.6]}
+    assert parts.summary["plant_differs"] == {
+        "effector_mass": [0.5, 0.6],
+        "rotor_time_constant": [0.0, 0.02],
+    }
     assert parts.summary["seed"] == 4 and parts.summary["scenario"] == "square"
 
 

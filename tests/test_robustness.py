@@ -86,7 +86,8 @@ def test_a_lagged_rotor_reaches_63_percent_of_a_step_after_one_time_constant():
 
 def test_the_plant_applies_the_lagged_forces(robot):
     hover = flypar.hover_equilibrium(robot, flypar.default_configuration()[list(flypar.Q_P)])
-    plant = flypar.Plant(robot, rotor_time_constant=0.02)
+    lagging = flypar.load_robot(flypar.RobotParams(rotor_time_constant=0.02))
+    plant = flypar.Plant(lagging)
     plant.reset(flypar.default_configuration())
     plant.step(hover.rotor_forces)  # the lag starts at the first command
     np.testing.assert_allclose(plant.applied_rotor_forces, hover.rotor_forces, rtol=1e-12)
@@ -269,7 +270,6 @@ def test_a_mismatch_sweep_keeps_the_drawn_plants(tmp_path):
 @pytest.mark.parametrize(
     ("fields", "name"),
     [
-        ({"rotor_time_constant": -0.01}, "rotor_time_constant"),
         ({"measurement_delay": -1}, "measurement_delay"),
         ({"measurement_delay": 1.5}, "measurement_delay"),
         ({"tool_force": (1.0, 2.0)}, "tool_force"),

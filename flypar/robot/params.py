@@ -107,6 +107,11 @@ class RobotParams(TomlSettings):
     """Lowest force one rotor can give (N)."""
     rotor_force_max: float = 12.0
     """Highest force one rotor can give (N)."""
+    rotor_time_constant: float = 0.0
+    """T, time constant of each rotor's first-order lag behind its command (s): its force
+    follows ``T ḟ = f_cmd − f``. 0 (the default): the paper's rotor, which gives what it
+    is asked at once. The plant lags its rotors by its robot's T; the controller and the
+    estimator assume their model's (docs/control.md, "Rotors that lag")."""
     joint_offset: float = 0.20
     """d, distance from joint ① (②) to drone 1's (2's) CoM along the drone's y axis (m)."""
     link_length: float = 0.60
@@ -164,6 +169,10 @@ class RobotParams(TomlSettings):
                 self.joint_offset,
                 f"|d| must be smaller than the drone's arm_length ({self.arm_length} m), "
                 "or the joint would sit outside the drone",
+            )
+        if self.rotor_time_constant < 0.0:
+            raise ParameterError(
+                "rotor_time_constant", self.rotor_time_constant, "must be >= 0 s (0: no lag)"
             )
         if self.rotor_force_min < 0.0:
             raise ParameterError("rotor_force_min", self.rotor_force_min, "must be >= 0 N")

@@ -4,7 +4,7 @@
 >>> run = flypar.Run(
 ...     flypar.Square(t_e=3.0),                               # what the run does, how long
 ...     vehicle=flypar.Vehicle(controller=flypar.ControllerSettings()),  # what flies, how
-...     world=flypar.World(disturbances=flypar.Disturbances(rotor_time_constant=0.02)),
+...     world=flypar.World(disturbances=flypar.Disturbances(measurement_delay=2)),
 ...     sensors=flypar.SensorSettings(noise=1e-3, seed=0),     # what is measured
 ... )
 >>> loop = run.loop()           # checked before any time is spent; loop.step(), loop.run(n)
@@ -446,7 +446,6 @@ class Run:
         plant = plant_class(
             plant_robot,
             dt=options.dt,
-            rotor_time_constant=disturbances.rotor_time_constant,
             environment=walls,
         )
         plant.reset(start_q9)

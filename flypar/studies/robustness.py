@@ -66,8 +66,8 @@ CASES: dict[str, Case] = {
         target_mm=3.0,
     ),
     "rotor_lag": Case(
-        "rotor time constant 20 ms",
-        disturbances=Disturbances(rotor_time_constant=0.02),
+        "rotor time constant 20 ms, the controller not told",
+        {"rotor_time_constant": 0.02},
         target_mm=3.0,
     ),
     "delay": Case("2 ticks of measurement delay", disturbances=Disturbances(measurement_delay=2)),

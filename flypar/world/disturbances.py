@@ -1,9 +1,12 @@
-"""What the real robot does that its model does not: rotor lag, external forces, wind, delay.
+"""What the world does to the robot: external forces, wind, measurement delay; and rotor lag.
 
-:class:`Disturbances` describes them (everything off by default, so the paper's
-experiments are unchanged); the plant applies the physical ones
-(:class:`RotorLag`, :func:`external_forces`, :class:`Wind`) and the loop of
-:func:`flypar.simulate` the measurement delay. Forces are in the world frame (N).
+:class:`Disturbances` describes the first three (everything off by default, so the
+paper's experiments are unchanged); the plant applies the forces
+(:func:`external_forces`, :class:`Wind`) and the loop of :func:`flypar.simulate` the
+measurement delay. Forces are in the world frame (N). A rotor's lag is a property of the
+robot, not of the world (:attr:`RobotParams.rotor_time_constant`): the plant lags its
+rotors by :class:`RotorLag` with its robot's time constant (``plant_params``), the
+controller assumes its model's (``params``).
 """
 
 from __future__ import annotations
@@ -33,9 +36,6 @@ class Disturbances:
     array([0., 1., 0.])
     """
 
-    rotor_time_constant: float = 0.0
-    """Each rotor's force follows its (clipped) command through a first-order lag of
-    this time constant (s); 0: instantaneous."""
     tool_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Force applied at the tool (joint ③), world frame (N): a step at ``tool_force_start``,
     or the amplitude of a sinusoid with ``tool_force_period``."""
@@ -56,7 +56,6 @@ class Disturbances:
     """The controller sees the measurement of this many ticks ago."""
 
     def __post_init__(self) -> None:
-        check_non_negative("rotor_time_constant", self.rotor_time_constant)
         check_non_negative("tool_force_start", self.tool_force_start)
         check_non_negative("wind_std", self.wind_std)
         force = self.tool_force

@@ -48,7 +48,6 @@ class MujocoPlant(PaperState):
         robot: Robot,
         dt: float = 1e-3,
         substeps: int = DEFAULT_SUBSTEPS,
-        rotor_time_constant: float = 0.0,
         environment=None,
     ) -> None:
         mujoco = _mujoco()
@@ -60,7 +59,8 @@ class MujocoPlant(PaperState):
         self.model.opt.timestep = self.dt / self.substeps
         self.data = mujoco.MjData(self.model)
         self.environment = check_walls(environment)
-        self.rotor_lag = RotorLag(rotor_time_constant, dt) if rotor_time_constant > 0 else None
+        lag = robot.params.rotor_time_constant
+        self.rotor_lag = RotorLag(lag, dt) if lag > 0 else None
         self._mixer = Mixer(robot.params)
         body = self.model.body
         self._bodies = [body("tool").id, body("drone1").id, body("drone2").id]

@@ -102,15 +102,15 @@ class Plant(PaperState):
     Parameters
     ----------
     robot : Robot
+        The robot simulated; its ``params.rotor_time_constant`` (s) lags each rotor's
+        force behind its clipped command (:class:`~flypar.world.disturbances.RotorLag`;
+        0, the default: at once).
     dt : float
         Control period (s): one :meth:`step` advances the state by ``dt``.
     substeps : int
         Integration steps per control period.
     scheme : str
         One of :data:`SCHEMES`.
-    rotor_time_constant : float
-        Time constant (s) of the rotors' first-order lag behind their clipped
-        command; 0 (the default): the rotors give what they are asked at once.
     environment : sequence of Wall, optional
         Walls the tool touches (:mod:`flypar.world.contact`); none by default.
 
@@ -130,12 +130,12 @@ class Plant(PaperState):
         dt: float = 1e-3,
         substeps: int = DEFAULT_SUBSTEPS,
         scheme: str = "rk4",
-        rotor_time_constant: float = 0.0,
         environment=None,
     ) -> None:
         self.settings = PlantSettings(dt, substeps, scheme)
         self.environment = check_walls(environment)
-        self.rotor_lag = RotorLag(rotor_time_constant, dt) if rotor_time_constant > 0 else None
+        lag = robot.params.rotor_time_constant
+        self.rotor_lag = RotorLag(lag, dt) if lag > 0 else None
         self.robot = robot
         self.model = robot.model
         self.data = robot.data
