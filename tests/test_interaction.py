@@ -115,7 +115,9 @@ def test_runs_without_a_wall_are_those_before(engine):
         "square",
         duration=4.0,
         plant_params=flypar.RobotParams(rotor_time_constant=0.01),  # not told to the controller
-        disturbances=flypar.Disturbances(tool_force=(0, 0.5, 0), tool_force_start=3.5, wind_std=0.2),
+        disturbances=flypar.Disturbances(
+            tool_force=(0, 0.5, 0), tool_force_start=3.5, wind_std=0.2
+        ),
         engine=engine,
     )
     for tag, run in (("square", square), ("disturbed", disturbed)):

@@ -197,8 +197,7 @@ class PushTask:
             raise ParameterError(
                 "top",
                 top,
-                f"no face to push at the tool's height z = {z:g} m (the block's top is "
-                f"{top:g} m)",
+                f"no face to push at the tool's height z = {z:g} m (the block's top is {top:g} m)",
             )
         highest = z + max(0.0, self.plan.slide * self.tangent[2])
         if highest > top - CONTACT_TOLERANCE:

@@ -27,6 +27,7 @@ DIVERGENCE_BOUND = 0.5
 #: Largest measurement noise half-width accepted (m or rad).
 NOISE_MAX = 0.1
 
+
 @dataclass(frozen=True)
 class SimulationOptions:
     """The options of :func:`simulate` (the CLI's flags), as the run used them."""

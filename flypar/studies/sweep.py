@@ -391,8 +391,7 @@ def _run_all(tasks, config, folder, resume, workers, scheduler, progress):
     interrupted = False
     client = pool = None
     arguments = tuple(
-        config[k]
-        for k in ("t_e", "duration", "params", "gains", "plant_params", "disturbances")
+        config[k] for k in ("t_e", "duration", "params", "gains", "plant_params", "disturbances")
     ) + (config["disturbance_observer"], config["mismatch"])
     try:
         if not tasks:
