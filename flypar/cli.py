@@ -159,7 +159,9 @@ def _wind(text: str) -> tuple[float, float]:
     return std, tau
 
 
-def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
+def _add_disturbance_flags(parser: argparse.ArgumentParser, drawn: bool = False) -> None:
+    """The plant and the world: the run commands' flags, or with ``drawn`` the sweep's, whose
+    rotor lag, wind and delay are drawn per run (:func:`_add_condition_flags`)."""
     group = parser.add_argument_group("the plant is not the model (docs/robustness.md)")
     group.add_argument(
         "--plant-params",
@@ -167,21 +169,8 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
         type=Path,
         help="the plant's robot parameters as TOML (default: the controller's, --params)",
     )
-    group.add_argument(
-        "--rotor-lag",
-        type=_non_negative,
-        metavar="S",
-        help="time constant of each rotor's first-order lag (s), the robot's: the plant "
-        "lags by it and the controller knows it (default: --params', 0)",
-    )
-    group.add_argument(
-        "--plant-rotor-lag",
-        type=_non_negative,
-        metavar="S",
-        help="the plant's rotor time constant (s) when it is not the controller's "
-        "(default: --rotor-lag's); e.g. --plant-rotor-lag 0.03 alone: a lag the controller "
-        "is not told of",
-    )
+    if not drawn:
+        _add_fixed_condition_flags(group)
     group.add_argument(
         "--tool-force",
         type=_vector(3, "FX,FY,FZ, e.g. 0,1,0 (N)"),
@@ -202,16 +191,40 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
         help="make the tool force a sinusoid of this period (s)",
     )
     group.add_argument(
-        "--wind",
-        type=_wind,
-        metavar="STD,TAU",
-        help="random force on each drone: std (N) and correlation time (s), e.g. 0.3,0.5",
-    )
-    group.add_argument(
         "--wind-axes",
         default="yz",
         metavar="AXES",
         help='world axes of the wind, with --wind (default "yz", the robot\'s plane; "xyz" in 3-D)',
+    )
+    group.add_argument(
+        "--no-disturbance-observer",
+        action="store_true",
+        help="do not estimate and cancel the acceleration the model does not explain",
+    )
+
+
+def _add_fixed_condition_flags(group) -> None:
+    """A run's rotor lag, wind and delay, each one value (the sweep draws them instead)."""
+    group.add_argument(
+        "--rotor-lag",
+        type=_non_negative,
+        metavar="S",
+        help="time constant of each rotor's first-order lag (s), the robot's: the plant "
+        "lags by it and the controller knows it (default: --params', 0)",
+    )
+    group.add_argument(
+        "--plant-rotor-lag",
+        type=_non_negative,
+        metavar="S",
+        help="the plant's rotor time constant (s) when it is not the controller's "
+        "(default: --rotor-lag's); e.g. --plant-rotor-lag 0.03 alone: a lag the controller "
+        "is not told of",
+    )
+    group.add_argument(
+        "--wind",
+        type=_wind,
+        metavar="STD,TAU",
+        help="random force on each drone: std (N) and correlation time (s), e.g. 0.3,0.5",
     )
     group.add_argument(
         "--delay",
@@ -219,11 +232,6 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser) -> None:
         default=0,
         metavar="N",
         help="the controller sees the measurement of N ticks ago (default 0)",
-    )
-    group.add_argument(
-        "--no-disturbance-observer",
-        action="store_true",
-        help="do not estimate and cancel the acceleration the model does not explain",
     )
 
 
@@ -599,21 +607,89 @@ def _mismatch(text: str) -> float:
         ) from None
 
 
+def _condition(name: str, whole: bool = False):
+    """An argparse type: ``LO,HI`` (a uniform range) or one value (fixed), checked as the
+    field ``name`` of :class:`flypar.studies.sweep.Conditions`; the range ``(LO, HI)``."""
+
+    def parse(text: str) -> tuple[float, float]:
+        from .studies.sweep import Conditions
+
+        kind = "whole numbers of ticks" if whole else "numbers"
+        try:
+            values = [(int if whole else float)(part) for part in text.split(",")]
+        except ValueError:
+            values = []
+        if len(values) not in (1, 2):
+            raise argparse.ArgumentTypeError(f"{text!r} is not LO,HI or one value ({kind})")
+        try:
+            conditions = Conditions(**{name: values[0] if len(values) == 1 else tuple(values)})
+        except FlyparError as exc:
+            raise argparse.ArgumentTypeError(f"{text!r}: {getattr(exc, 'reason', exc)}") from None
+        return getattr(conditions, name)
+
+    return parse
+
+
+def _lag_error(text: str) -> float:
+    """An argparse type: the controller's relative lag error, a fraction in [0, 1)."""
+    value = _non_negative(text)
+    if value >= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a fraction in [0, 1), e.g. 0.2")
+    return value
+
+
+def _sweep_conditions(args: argparse.Namespace):
+    """The sweep's :class:`~flypar.studies.sweep.Conditions`, or ``None`` if it draws none."""
+    from .studies.sweep import Conditions
+
+    ranges = {
+        "rotor_lag": args.rotor_lag,
+        "wind": args.wind,
+        "delay": args.delay,
+        "noise": args.noise_range,
+    }
+    if all(value is None for value in ranges.values()) and args.lag_error == 0.0:
+        return None
+    return Conditions(
+        **ranges, lag_error=args.lag_error, wind_time=args.wind_time, wind_axes=args.wind_axes
+    )
+
+
+def _sweep_disturbances(args: argparse.Namespace):
+    """The sweep's fixed disturbances: the tool force (the wind and delay are drawn; the
+    axes, with no wind here, are checked)."""
+    from .world.disturbances import Disturbances
+
+    return Disturbances(
+        tool_force=args.tool_force or (0.0, 0.0, 0.0),
+        tool_force_start=args.tool_force_start,
+        tool_force_period=args.tool_force_period,
+        wind_axes=args.wind_axes,
+    )
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .studies.sweep import sweep
-    from .studies.sweep_tables import markdown
 
+    conditions = _sweep_conditions(args)
+    if conditions is not None and conditions.noise is not None:
+        noises = None
+    elif args.noise is not None:
+        noises = args.noise
+    else:
+        noises = [1e-3] if args.mismatch or conditions else [1e-3, 3e-3, 1e-2]
     result = sweep(
-        args.noise if args.noise is not None else ([1e-3] if args.mismatch else [1e-3, 3e-3, 1e-2]),
+        noises,
         args.seeds,
         t_e=args.te,
         duration=args.duration,
-        params=_robot_and_plant(args)[0] if args.params or args.rotor_lag is not None else None,
+        params=_load_params(args) if args.params else None,
         gains=_load_gains(args) if (args.gains or args.gain) else None,
-        plant_params=_robot_and_plant(args)[1],
-        disturbances=_disturbances(args),
+        plant_params=_plant_params(args),
+        disturbances=_sweep_disturbances(args),
         disturbance_observer=not args.no_disturbance_observer,
         mismatch=args.mismatch,
+        conditions=conditions,
         workers=args.workers,
         scheduler=args.scheduler,
         out=args.out,
@@ -621,7 +697,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         overwrite=args.overwrite,
         progress=_progress(args),
     )
-    print(markdown(result.table, result.runs), end="")
+    print(result.markdown(), end="")
     if result.skipped:
         print(f"resumed: {result.skipped} runs were already in {args.out}/runs.csv")
     print(f"wrote {', '.join(sorted(p.name for p in result.paths.values()))} to {args.out}/")
@@ -715,12 +791,20 @@ def _add_sweep_command(command) -> None:
     p = command("sweep", _cmd_sweep, "Monte Carlo robustness: the square for noise levels × seeds")
     _add_params(p)
     _add_gain_flags(p)
-    p.add_argument(
+    noise = p.add_mutually_exclusive_group()
+    noise.add_argument(
         "--noise",
         type=_noise_list,
         metavar="LIST",
-        help="comma-separated noise half-widths, each in [0, 0.1] (default 1e-3,3e-3,1e-2; "
-        "1e-3 with --mismatch)",
+        help="comma-separated noise half-widths, each in [0, 0.1], a grid: every seed at "
+        "each (default 1e-3,3e-3,1e-2; 1e-3 with --mismatch or a drawn condition)",
+    )
+    noise.add_argument(
+        "--noise-range",
+        type=_condition("noise"),
+        metavar="LO,HI",
+        help="instead of --noise: draw each run's noise half-width uniformly in [LO, HI] "
+        "(in [0, 0.1]), or fix it (one value); one run per seed",
     )
     p.add_argument(
         "--mismatch",
@@ -761,7 +845,53 @@ def _add_sweep_command(command) -> None:
     )
     group.add_argument("--overwrite", action="store_true", help="replace the sweep in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_disturbance_flags(p)
+    _add_disturbance_flags(p, drawn=True)
+    _add_condition_flags(p)
+
+
+def _add_condition_flags(parser: argparse.ArgumentParser) -> None:
+    """The sweep's conditions drawn per run: LO,HI a uniform range, one value a fixed one."""
+    group = parser.add_argument_group(
+        "each run's conditions, drawn from its seed (LO,HI: uniform; one value: fixed)"
+    )
+    group.add_argument(
+        "--rotor-lag",
+        type=_condition("rotor_lag"),
+        metavar="LO,HI",
+        help="the plant's rotor time constant (s, >= 0), drawn per run; the controller's "
+        "model lag is the same unless --lag-error (without it: --plant-params' and "
+        "--params' lags; in square, stabilise and push --rotor-lag is one value, the "
+        "robot's, and --plant-rotor-lag the plant's)",
+    )
+    group.add_argument(
+        "--lag-error",
+        type=_lag_error,
+        default=0.0,
+        metavar="E",
+        help="with --rotor-lag: the controller's model lag is the plant's × (1 + U(−E, E)), "
+        "E a fraction in [0, 1) (default 0: the controller knows the lag exactly)",
+    )
+    group.add_argument(
+        "--wind",
+        type=_condition("wind"),
+        metavar="LO,HI",
+        help="the wind's std on each drone (N, >= 0), drawn per run, along --wind-axes "
+        "(pass xyz for a lab day); unlike square's --wind STD,TAU its correlation time is "
+        "--wind-time",
+    )
+    group.add_argument(
+        "--wind-time",
+        type=_positive,
+        default=0.5,
+        metavar="S",
+        help="the wind's correlation time (s, default 0.5)",
+    )
+    group.add_argument(
+        "--delay",
+        type=_condition("delay", whole=True),
+        metavar="LO,HI",
+        help="the measurement delay (whole ticks >= 0), drawn per run in LO … HI, both included",
+    )
 
 
 def _add_replay_commands(command) -> None:

@@ -1,4 +1,5 @@
-"""A sweep's table by noise level, its Markdown and its figures (error against noise, mismatch)."""
+"""A sweep's table by noise level, its Markdown and its figures (error against noise, mismatch);
+for a sweep that draws each run's conditions, the table of its runs and their conditions."""
 
 from __future__ import annotations
 
@@ -7,14 +8,10 @@ import math
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..robot.params import RobotParams
-
-if TYPE_CHECKING:
-    pass
 
 
 def aggregate(runs: Iterable[dict]) -> list[dict]:
@@ -24,38 +21,37 @@ def aggregate(runs: Iterable[dict]) -> list[dict]:
     A run that diverged or failed has no part in the errors, forces or ticks: its log
     stops early (its window is not the scenario's) and ends in the divergence.
     """
-    table = []
     runs = list(runs)
-    for noise in sorted({r["noise"] for r in runs}):
-        group = [r for r in runs if r["noise"] == noise]
-        ok = [r for r in group if r["status"] == "ok"]
+    return [
+        {"noise": noise, **_summary([r for r in runs if r["noise"] == noise])}
+        for noise in sorted({r["noise"] for r in runs})
+    ]
 
-        def mean_std(key, rows=ok):
-            values = np.array([r[key] for r in rows], dtype=float)
-            if values.size == 0:
-                return math.nan, math.nan
-            return float(values.mean()), float(values.std(ddof=1) if values.size > 1 else 0.0)
 
-        rms, rms_std = mean_std("effector_rms_mm")
-        peak, peak_std = mean_std("effector_max_mm")
-        forces_lo = [r["rotor_force_min_N"] for r in ok]
-        forces_hi = [r["rotor_force_max_N"] for r in ok]
-        table.append(
-            {
-                "noise": noise,
-                "runs": len(group),
-                "succeeded": len(ok),
-                "success_rate": len(ok) / len(group),
-                "effector_rms_mm_mean": rms,
-                "effector_rms_mm_std": rms_std,
-                "effector_max_mm_mean": peak,
-                "effector_max_mm_std": peak_std,
-                "rotor_force_min_N": min(forces_lo) if ok else math.nan,
-                "rotor_force_max_N": max(forces_hi) if ok else math.nan,
-                "saturation_ticks": int(sum(r["saturation_ticks"] for r in ok)),
-            }
-        )
-    return table
+def _summary(group: Sequence[dict]) -> dict:
+    """:func:`aggregate`'s row of one group of runs, without its noise level."""
+    ok = [r for r in group if r["status"] == "ok"]
+
+    def mean_std(key):
+        values = np.array([r[key] for r in ok], dtype=float)
+        if values.size == 0:
+            return math.nan, math.nan
+        return float(values.mean()), float(values.std(ddof=1) if values.size > 1 else 0.0)
+
+    rms, rms_std = mean_std("effector_rms_mm")
+    peak, peak_std = mean_std("effector_max_mm")
+    return {
+        "runs": len(group),
+        "succeeded": len(ok),
+        "success_rate": len(ok) / len(group),
+        "effector_rms_mm_mean": rms,
+        "effector_rms_mm_std": rms_std,
+        "effector_max_mm_mean": peak,
+        "effector_max_mm_std": peak_std,
+        "rotor_force_min_N": min(r["rotor_force_min_N"] for r in ok) if ok else math.nan,
+        "rotor_force_max_N": max(r["rotor_force_max_N"] for r in ok) if ok else math.nan,
+        "saturation_ticks": int(sum(r["saturation_ticks"] for r in ok)),
+    }
 
 
 def markdown(table: Sequence[dict], runs: Sequence[dict] = ()) -> str:
@@ -210,6 +206,196 @@ def sweep_figure(table: Sequence[dict]):
     return fig
 
 
+#: The ``runs.csv`` columns of each run's drawn conditions: their heading in the table of
+#: runs and the factor from the column's unit to the heading's.
+CONDITION_COLUMNS = {
+    "plant_rotor_lag_s": ("plant lag (ms)", 1e3),
+    "model_rotor_lag_s": ("model lag (ms)", 1e3),
+    "wind_std_N": ("wind std (N)", 1.0),
+    "delay_ticks": ("delay (ticks)", 1),
+}
+#: What :func:`conditions_figure` can plot the error against: its axis label and the value
+#: of a run's row on it.
+PANELS = {
+    "plant_rotor_lag_s": ("plant rotor lag (ms)", lambda r: 1e3 * r["plant_rotor_lag_s"]),
+    "lag_error": (
+        "model lag error (%)",
+        lambda r: (
+            100.0 * (r["model_rotor_lag_s"] / r["plant_rotor_lag_s"] - 1.0)
+            if r["plant_rotor_lag_s"] > 0
+            else 0.0
+        ),
+    ),
+    "wind_std_N": ("wind std (N)", lambda r: r["wind_std_N"]),
+    "delay_ticks": ("measurement delay (ticks)", lambda r: r["delay_ticks"]),
+    "noise": ("noise half-width (1e-3 m or rad)", lambda r: 1e3 * r["noise"]),
+}
+
+
+def conditions_table(runs: Iterable[dict], noise_drawn: bool) -> list[dict]:
+    """The table of a sweep that draws each run's conditions: a row by noise level, or one
+    over every run when the noise is drawn too (its ``noise`` is ``"drawn"``).
+
+    Each row is :func:`aggregate`'s (success rate; over the completed runs the errors'
+    mean ± std, the rotor forces' range, the clipped ticks) with the worst completed
+    run's effector RMS and max error (mm) and their seeds.
+    """
+    runs = list(runs)
+    groups = (
+        {"drawn": runs}
+        if noise_drawn
+        else {n: [r for r in runs if r["noise"] == n] for n in sorted({r["noise"] for r in runs})}
+    )
+    table = []
+    for noise, group in groups.items():
+        row = {"noise": noise, **_summary(group)}
+        ok = [r for r in group if r["status"] == "ok"]
+        for key in ("rms", "max"):
+            worst = max(ok, key=lambda r: r[f"effector_{key}_mm"]) if ok else None
+            row[f"effector_{key}_mm_worst"] = worst[f"effector_{key}_mm"] if ok else math.nan
+            row[f"worst_{key}_seed"] = worst["seed"] if ok else None
+        table.append(row)
+    return table
+
+
+def conditions_markdown(
+    table: Sequence[dict],
+    runs: Sequence[dict],
+    description: str,
+    columns: Sequence[str] = tuple(CONDITION_COLUMNS),
+) -> str:
+    """A conditions sweep's tables in Markdown: what each run draws (``description``), the
+    :func:`conditions_table`, then every run with its conditions (``columns``, of
+    :data:`CONDITION_COLUMNS`) and results, and :func:`markdown`'s footer."""
+    lines = [
+        f"Each run's conditions, drawn from its seed: {description}.",
+        "",
+        "| noise | completed | effector RMS (mm) | worst RMS (mm) | effector max (mm) "
+        "| worst max (mm) | rotor forces (N) | clipped ticks |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for row in table:
+        noise = row["noise"] if isinstance(row["noise"], str) else f"{row['noise']:g}"
+        if row["succeeded"] == 0:
+            lines.append(f"| {noise} | 0/{row['runs']} | no completed run | — | — | — | — | — |")
+            continue
+        lines.append(
+            f"| {noise} | {row['succeeded']}/{row['runs']} "
+            f"| {row['effector_rms_mm_mean']:.3f} ± {row['effector_rms_mm_std']:.3f} "
+            f"| {row['effector_rms_mm_worst']:.3f} (seed {row['worst_rms_seed']}) "
+            f"| {row['effector_max_mm_mean']:.3f} ± {row['effector_max_mm_std']:.3f} "
+            f"| {row['effector_max_mm_worst']:.3f} (seed {row['worst_max_seed']}) "
+            f"| {row['rotor_force_min_N']:.2f} – {row['rotor_force_max_N']:.2f} "
+            f"| {row['saturation_ticks']} |"
+        )
+    lines += ["", *_run_lines(runs, columns)]
+    footer = _footer(runs)
+    if footer:
+        lines += ["", *footer]
+    return "\n".join(lines) + "\n"
+
+
+def _run_lines(runs: Sequence[dict], columns: Sequence[str]) -> list[str]:
+    """The table of runs, in their order: seed, noise, the conditions ``columns``, status
+    and results (a run that did not complete: when it stopped)."""
+    headings = [CONDITION_COLUMNS[c][0] for c in columns]
+    lines = [
+        "| seed | noise | "
+        + " | ".join([*headings, "status"])
+        + " | effector RMS (mm) | effector max (mm) | clipped ticks |",
+        "| ---: | ---: | " + "---: | " * len(columns) + "--- | ---: | ---: | ---: |",
+    ]
+    for r in runs:
+        values = [f"{r[c] * CONDITION_COLUMNS[c][1]:.3g}" for c in columns]
+        if r["status"] == "ok":
+            results = f"{r['effector_rms_mm']:.3f} | {r['effector_max_mm']:.3f} "
+            results += f"| {r['saturation_ticks']}"
+            status = "ok"
+        else:
+            results = "— | — | —"
+            when = _diverged_at(r)
+            status = r["status"] + (f" at t = {when:g} s" if when is not None else "")
+        lines.append(
+            f"| {r['seed']} | {r['noise']:.3g} | "
+            + " | ".join([*values, status])
+            + f" | {results} |"
+        )
+    return lines
+
+
+def conditions_figure(runs: Sequence[dict], panels: Sequence[str], target_mm: float = 3.0):
+    """A conditions sweep's effector RMS per run against each drawn condition of ``panels``
+    (keys of :data:`PANELS`), the runs that did not complete marked."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FormatStrFormatter, LogFormatter, MaxNLocator
+
+    fig, axes = plt.subplots(
+        1,
+        len(panels),
+        figsize=(2.8 * len(panels) + 1.0, 3.6),
+        layout="constrained",
+        sharey=True,
+        squeeze=False,
+    )
+    for ax, panel in zip(axes[0], panels, strict=True):
+        label, value = PANELS[panel]
+        for status, marker, color in (("ok", "o", "tab:blue"), ("diverged", "x", "tab:red")):
+            rows = [r for r in runs if r["status"] == status]
+            if rows:
+                ax.plot(
+                    [value(r) for r in rows],
+                    [r["effector_rms_mm"] for r in rows],
+                    marker,
+                    color=color,
+                    ls="",
+                    label=f"{status} ({len(rows)})",
+                )
+        ax.axhline(target_mm, color="0.4", ls="--", lw=1.0, label=f"{target_mm:g} mm")
+        ax.xaxis.set_major_locator(MaxNLocator(4, integer=panel == "delay_ticks"))
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3, which="both")
+    axes[0][0].set_yscale("log")
+    axes[0][0].yaxis.set_major_formatter(FormatStrFormatter("%g"))
+    axes[0][0].yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
+    axes[0][0].set_ylabel("effector RMS (mm)")
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(
+        f"square, {len(runs)} runs under drawn conditions (a diverged run: its RMS until it "
+        "stopped)",
+        fontsize=10,
+    )
+    return fig
+
+
+def _write_conditions(
+    runs: Sequence[dict],
+    out: Path,
+    description: str,
+    columns: Sequence[str],
+    panels: Sequence[str],
+    noise_drawn: bool,
+) -> tuple[list[dict], dict[str, Path]]:
+    """Write a conditions sweep's ``sweep.csv``, ``sweep.md``, ``sweep.png`` (the noise a
+    grid) and ``conditions.png`` (some condition drawn from a range); (its table, the paths)."""
+    table = conditions_table(runs, noise_drawn)
+    paths = {"table_csv": out / "sweep.csv", "table_md": out / "sweep.md"}
+    with paths["table_csv"].open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(table[0]) if table else ["noise"])
+        writer.writeheader()
+        writer.writerows(table)
+    paths["table_md"].write_text(conditions_markdown(table, runs, description, columns))
+    if table and not noise_drawn:
+        paths["plot"] = out / "sweep.png"
+        _plot(table, paths["plot"])
+    if runs and panels:
+        paths["conditions_plot"] = out / "conditions.png"
+        _save(conditions_figure(runs, panels), paths["conditions_plot"])
+    return table, paths
+
+
 def _write_table(table: Sequence[dict], runs: Sequence[dict], out: Path) -> dict[str, Path]:
     paths = {"table_csv": out / "sweep.csv", "table_md": out / "sweep.md"}
     with paths["table_csv"].open("w", newline="") as handle:
@@ -223,4 +409,13 @@ def _write_table(table: Sequence[dict], runs: Sequence[dict], out: Path) -> dict
     return paths
 
 
-__all__ = ["aggregate", "markdown", "mismatch_figure", "sweep_figure"]
+__all__ = [
+    "CONDITION_COLUMNS",
+    "aggregate",
+    "conditions_figure",
+    "conditions_markdown",
+    "conditions_table",
+    "markdown",
+    "mismatch_figure",
+    "sweep_figure",
+]
