@@ -41,7 +41,7 @@ from ..robot.model import Q_P, default_configuration
 from ..robot.params import RobotParams
 from ..robot.robot import Robot, load_robot
 from ..world.contact import Wall, check_walls
-from ..world.disturbances import Disturbances, Wind
+from ..world.disturbances import Disturbances, drone_wind
 from ..world.plant import Plant
 from ..world.sensors import Sensors, SensorSettings
 from .checks import (
@@ -455,15 +455,8 @@ class Run:
             controller = CustomController(robot, self.vehicle.controller, options.dt)
         else:
             controller = (CompiledController if compiled else CascadeController)(robot, settings)
-        wind = None
-        if disturbances.wind_std > 0:
-            wind = Wind(
-                disturbances.wind_std,
-                disturbances.wind_correlation_time,
-                options.dt,
-                self.sensors.seed,
-                disturbances.wind_axes,
-            )
+        # the coloured-noise force and the Dryden turbulence's drag: one object, or None
+        wind = drone_wind(disturbances, options.dt, self.sensors.seed)
         parts = _Loop(
             Sensors(self.sensors),
             (CompiledEstimator if compiled else StateEstimator)(
