@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 
 from ..control.interaction import CONTACT_FORCE_THRESHOLD
+from ..robot.capability import yaw_moment_range
 from ..robot.kinematics import SINGULARITY_THRESHOLD
 from ..robot.params import RobotParams
 from .result import Result, _json_value, parameter_differences
@@ -52,6 +53,66 @@ def _worst_clipping(result: Result, rows: np.ndarray | None = None) -> dict | No
     }
 
 
+def yaw_authority(result: Result) -> dict:
+    """The ticks on which a drone was asked for a yaw moment its rotors could not give.
+
+    At each tick drone i's commanded body yaw moment τiz (the log's ``torques``) is held
+    against the range its rotors leave for it within the run's rotor limits at the thrust
+    (``thrusts``) and the roll and pitch torques it was asked for
+    (:func:`~flypar.robot.capability.yaw_moment_range`). A tick counts when that range
+    holds τz = 0 (the thrust and the other torques fit the rotors) and not τiz: the yaw
+    demand is what broke a limit. A tick whose thrust and roll or pitch torque alone leave
+    no room for τz = 0 is the clipping record's (``saturation``), not this one's.
+
+    Returns
+    -------
+    dict
+        ``ticks`` (counted once however many drones), ``first_time_s``, ``last_time_s``
+        (``None`` without one), ``drones`` (which were short, 1 and/or 2) and ``worst``
+        (``None``, or the largest shortfall: ``drone``, ``time_s``, ``asked_N_m``, the bound
+        on its side ``available_N_m``, and the range ``range_N_m`` [τz_min, τz_max] (N·m)).
+    """
+    ranges = yaw_moment_range(result.params, result.thrusts, result.torques)
+    low, high = ranges[..., 0], ranges[..., 1]
+    asked = result.torques[:, [2, 5]]
+    short = np.where(asked > high, asked - high, low - asked)
+    short = np.where((low <= 0.0) & (high >= 0.0), np.maximum(short, 0.0), 0.0)
+    rows = np.flatnonzero((short > 0.0).any(axis=1))
+    record = {
+        "ticks": int(rows.size),
+        "first_time_s": float(result.t[rows[0]]) if rows.size else None,
+        "last_time_s": float(result.t[rows[-1]]) if rows.size else None,
+        "drones": [i + 1 for i in range(2) if (short[:, i] > 0.0).any()],
+        "worst": None,
+    }
+    if rows.size:
+        k, i = np.unravel_index(int(short.argmax()), short.shape)
+        bound = high[k, i] if asked[k, i] > high[k, i] else low[k, i]
+        record["worst"] = {
+            "drone": int(i) + 1,
+            "time_s": float(result.t[k]),
+            "asked_N_m": float(asked[k, i]),
+            "available_N_m": float(bound),
+            "range_N_m": [float(low[k, i]), float(high[k, i])],
+        }
+    return record
+
+
+def _yaw_sentence(record: dict) -> str:
+    """The yaw record of :func:`yaw_authority` in a sentence (empty without a short tick)."""
+    worst = record["worst"]
+    if worst is None:
+        return ""
+    drones = record["drones"]
+    who = "drones 1 and 2" if len(drones) == 2 else f"drone {drones[0]}"
+    return (
+        f"from {record['first_time_s']:.3f} s {who} asked for more yaw moment than the rotors "
+        f"had (out of the plane) on {record['ticks']} ticks, worst drone {worst['drone']} "
+        f"asked {worst['asked_N_m']:+.3f} N·m at {worst['time_s']:.3f} s with "
+        f"{worst['available_N_m']:+.3f} N·m available"
+    )
+
+
 #: Time (s) without a clipped rotor that separates two episodes of clipping.
 CLIPPING_GAP = 0.5
 
@@ -64,8 +125,19 @@ def failure_cause(result: Result, reason: str) -> dict:
     worst command, :func:`_worst_clipping`); else ``"singular_band"`` when the chain
     entered it, or ``"tracking"``. Each has the smallest singularity margin
     |sin q21| of the run (``margin``, at ``margin_time_s``) and a ``message`` that
-    says it in a sentence.
+    says it in a sentence; when a drone was asked for more yaw moment than its rotors had
+    (:func:`yaw_authority`), also ``yaw_authority``, and the message says so.
     """
+    cause = _failure_cause(result, reason)
+    yaw = yaw_authority(result)
+    if yaw["ticks"]:
+        cause["yaw_authority"] = yaw
+        cause["message"] += f"; {_yaw_sentence(yaw)}"
+    return cause
+
+
+def _failure_cause(result: Result, reason: str) -> dict:
+    """:func:`failure_cause` without its yaw record."""
     t, stopped = result.t, float(result.t[-1])
     clipped = np.flatnonzero(result.saturated.any(axis=1))
     margin = np.abs(np.sin(result.q[:, 6]))
@@ -105,7 +177,8 @@ def failure_cause(result: Result, reason: str) -> dict:
 
 
 def summarize(result: Result, wall_time: float | None = None) -> dict:
-    """The run's summary: errors over the scenario's window, forces, rates, saturation."""
+    """The run's summary: errors over the scenario's window, forces, rates, saturation and
+    the drones' yaw moments beyond their rotors (:func:`yaw_authority`)."""
     o = result.options
     (start, end), reason = result.window()
     window = (result.t >= start - 1e-9) & (result.t <= end + 1e-9)
@@ -161,6 +234,7 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
             "ticks_in_window": int(np.count_nonzero(result.saturated[window].any(axis=1))),
             "worst": _worst_clipping(result),
         },
+        "yaw_authority": yaw_authority(result),
         "max_loop_residual": float(result.loop_residual.max()),
         "min_singularity_margin": float(np.abs(np.sin(result.q[:, 6])).min()),
         "singularity_threshold": SINGULARITY_THRESHOLD,
@@ -285,6 +359,15 @@ def summary_table(summary: dict) -> str:
         )
     else:
         lines.append(f"{'rotor clipping':24s}{'none':>10s}")
+    yaw = summary.get("yaw_authority")
+    if yaw and yaw["ticks"]:
+        worst = yaw["worst"]
+        lines.append(
+            f"{'yaw moment short':24s}{yaw['ticks']:10d} ticks, {yaw['first_time_s']:.3f}–"
+            f"{yaw['last_time_s']:.3f} s; worst: drone {worst['drone']} asked "
+            f"{worst['asked_N_m']:+.3f} N·m at {worst['time_s']:.3f} s, "
+            f"{worst['available_N_m']:+.3f} N·m available"
+        )
     if "real_time_factor" in summary:
         lines.append(
             f"{'wall time':24s}{summary['wall_time_s']:10.2f} s "
