@@ -159,6 +159,23 @@ def _wind(text: str) -> tuple[float, float]:
     return std, tau
 
 
+def _gusts(text: str) -> tuple[float, float]:
+    """An argparse type: ``SIGMA_W[,ALTITUDE]`` of the Dryden gusts (m/s, m; altitude 10 m)."""
+    from .world.disturbances import Disturbances
+    from .world.turbulence import MAX_ALTITUDE
+
+    parts = text.split(",")
+    if len(parts) > 2:
+        raise argparse.ArgumentTypeError(f"{text!r} is not SIGMA_W[,ALTITUDE], e.g. 1 or 1,20")
+    sigma = _non_negative(parts[0])
+    altitude = _positive(parts[1]) if len(parts) == 2 else Disturbances.turbulence_altitude
+    if altitude > MAX_ALTITUDE:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: ALTITUDE must be at most {MAX_ALTITUDE:g} m (the low-altitude Dryden model)"
+        )
+    return sigma, altitude
+
+
 def _add_disturbance_flags(parser: argparse.ArgumentParser, drawn: bool = False) -> None:
     """The plant and the world: the run commands' flags, or with ``drawn`` the sweep's, whose
     rotor lag, wind and delay are drawn per run (:func:`_add_condition_flags`)."""
@@ -190,6 +207,8 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser, drawn: bool = False)
         metavar="S",
         help="make the tool force a sinusoid of this period (s)",
     )
+    if not drawn:
+        _add_air_flags(group)
     group.add_argument(
         "--wind-axes",
         default="yz",
@@ -200,6 +219,30 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser, drawn: bool = False)
         "--no-disturbance-observer",
         action="store_true",
         help="do not estimate and cancel the acceleration the model does not explain",
+    )
+
+
+def _add_air_flags(group) -> None:
+    """A run's moving air: a mean wind and Dryden gusts, and the drones' drag area."""
+    group.add_argument(
+        "--mean-wind",
+        type=_vector(3, "WX,WY,WZ, e.g. 3,0,0 (m/s)"),
+        metavar="WX,WY,WZ",
+        help="mean wind, world frame (m/s): a steady drag on each drone that also carries "
+        "the gusts",
+    )
+    group.add_argument(
+        "--gusts",
+        type=_gusts,
+        metavar="SIGMA_W[,ALTITUDE]",
+        help="Dryden turbulence: vertical gust intensity sigma_w (m/s) and the altitude "
+        "that sets the gusts' scales (m, default 10)",
+    )
+    group.add_argument(
+        "--drag-area",
+        type=_positive,
+        metavar="CDA",
+        help="drag area C_dA of each drone (m², default 0.05), with --mean-wind or --gusts",
     )
 
 
@@ -239,6 +282,7 @@ def _disturbances(args: argparse.Namespace):
     from .world.disturbances import Disturbances
 
     wind = args.wind or (0.0, 0.5)
+    gusts = args.gusts or (0.0, Disturbances.turbulence_altitude)
     return Disturbances(
         tool_force=args.tool_force or (0.0, 0.0, 0.0),
         tool_force_start=args.tool_force_start,
@@ -247,6 +291,10 @@ def _disturbances(args: argparse.Namespace):
         wind_correlation_time=wind[1],
         wind_axes=args.wind_axes,
         measurement_delay=args.delay,
+        mean_wind=args.mean_wind or (0.0, 0.0, 0.0),
+        gust_intensity=gusts[0],
+        turbulence_altitude=gusts[1],
+        drag_area=Disturbances.drag_area if args.drag_area is None else args.drag_area,
     )
 
 
@@ -549,7 +597,7 @@ def _cmd_capability(args: argparse.Namespace) -> int:
     import math
 
     from .errors import ParameterError
-    from .robot.capability import force_capability
+    from .robot.capability import force_capability, out_of_plane_authority
     from .robot.robot import load_robot
     from .studies.capability_map import DIRECTIONS, capability_figure
 
@@ -557,6 +605,7 @@ def _cmd_capability(args: argparse.Namespace) -> int:
     q_p = [0.0, 1.5, math.radians(args.phi), math.radians(args.q21)]
     try:  # every value before the first line: a pose that cannot hover is refused first
         reach = {name: force_capability(robot, q_p, u) for name, u in DIRECTIONS.items()}
+        authority = out_of_plane_authority(robot, q_p)
     except ParameterError as exc:
         if exc.field != "q_p":
             raise
@@ -569,6 +618,22 @@ def _cmd_capability(args: argparse.Namespace) -> int:
     )
     for name, force in reach.items():
         print(f"  along {name}: {force:8.3f}")
+    a = authority
+    yaw, pitch = a.pair_moment(1.0)
+    print("out of the plane, held at rest (the world's force or moment on the robot):")
+    print(
+        f"  tool force along +x: {a.tool_force_x_plus:8.3f} N, "
+        f"along -x: {a.tool_force_x_minus:.3f} N"
+    )
+    print(
+        f"  moment about +z:     {a.yaw_moment_plus:8.3f} N·m, about -z: {a.yaw_moment_minus:.3f} "
+        f"N·m (drag moments; with the pitch torques {a.best_yaw_moment_plus:.3f} and "
+        f"{a.best_yaw_moment_minus:.3f})"
+    )
+    print(
+        f"  F along +x on drone 1 and -F on drone 2: {yaw:+.3f}·F N·m about z, "
+        f"{pitch:+.3f}·F N·m about y"
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = capability_figure(robot, args.phi, args.q21, out / "capability.png", step=args.step)

@@ -383,3 +383,19 @@ def test_a_gust_well_above_the_yaw_authority_says_so_when_the_run_fails(authorit
     assert cause["cause"] == "rotor_limits"
     assert 0.5 <= record["first_time_s"] < info.value.time
     assert record["worst"]["asked_N_m"] > record["worst"]["available_N_m"] > 0.0
+
+
+def test_the_capability_command_prints_the_out_of_plane_authority(authority, tmp_path, capsys):
+    from flypar.cli import main
+
+    assert (
+        main(["capability", "--phi", "60", "--q21", "60", "--step", "30", "--out", str(tmp_path)])
+        == 0
+    )
+    out = capsys.readouterr().out
+    a = authority
+    assert f"tool force along +x: {a.tool_force_x_plus:8.3f} N" in out
+    assert f"along -x: {a.tool_force_x_minus:.3f} N" in out
+    assert f"moment about +z:     {a.yaw_moment_plus:8.3f} N·m" in out
+    assert f"about -z: {a.yaw_moment_minus:.3f} N·m" in out
+    assert f"{a.best_yaw_moment_plus:.3f} and {a.best_yaw_moment_minus:.3f}" in out

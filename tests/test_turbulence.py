@@ -272,3 +272,33 @@ def test_bad_settings_are_refused_by_name(field, value):
     with pytest.raises(ParameterError, match=field) as caught:
         flypar.Disturbances(**{field: value})
     assert caught.value.field == field
+
+
+def test_the_cli_flags_reach_the_summary(tmp_path):
+    import json
+
+    from flypar.cli import main
+
+    argv = ["stabilise", "--duration", "1", "--quiet", "--no-replay", "--format", "png"]
+    air = ["--mean-wind", "3,0,0", "--gusts", "1,20", "--drag-area", "0.08"]
+    assert main([*argv, *air, "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["disturbances"] == {
+        "mean_wind": [3.0, 0.0, 0.0],
+        "gust_intensity": 1.0,
+        "turbulence_altitude": 20.0,
+        "drag_area": 0.08,
+    }
+
+
+@pytest.mark.parametrize(
+    "flag", [["--mean-wind", "1,2"], ["--gusts", "-1"], ["--gusts", "1,0"], ["--drag-area", "0"]]
+)
+def test_bad_cli_values_exit_2_with_the_usage(flag, tmp_path, capsys):
+    from flypar.cli import main
+
+    with pytest.raises(SystemExit) as caught:
+        main(["stabilise", "--duration", "1", *flag, "--out", str(tmp_path / "run")])
+    assert caught.value.code == 2
+    assert "usage:" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
