@@ -38,7 +38,13 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .control.cascade import ContactReference, ControllerSettings, ControlOutput, pd_gains
+from .control.cascade import (
+    ContactReference,
+    ControllerSettings,
+    ControlOutput,
+    RotorLagModel,
+    pd_gains,
+)
 from .control.estimator import EstimatorSettings, StateEstimator
 from .control.filters import butterworth_sections
 from .errors import EngineError, InputError, SimulationError, SingularityError
@@ -143,17 +149,26 @@ def controller_config(robot: Robot, settings: ControllerSettings, mixer: Mixer |
     config = kernel().ControllerConfig()
     config.kp_p, config.kd_p = pd_gains(s.gains.chain, s.gains.damping)
     config.kp_x, config.kd_x = pd_gains(s.gains.lateral, s.gains.damping)
-    config.kp_a, config.kd_a = s.gains.attitude()
+    lag = RotorLagModel.of(robot.params.rotor_time_constant, s)
+    config.kp_a, config.kd_a = s.gains.attitude(1.0 if lag is None else lag.lead)
     config.total_mass = total_mass(robot)
     config.drone_mass = robot.params.drone_mass
     config.offsets = np.array(robot.params.offsets)
     config.perturbation_compensation = s.perturbation_compensation
     config.keep_torques = s.keep_torques
+    config.lateral_disturbance = s.lateral_disturbance
     config.dt = s.dt
     config.sections = butterworth_sections(
         s.derivative_filter_order, s.derivative_cutoff_hz, 1.0 / s.dt
     )
     config.mixer = _mixer(Mixer(robot.params) if mixer is None else mixer)
+    if lag is not None:
+        config.rotor_lag = True
+        config.lag_decay, config.lag_mean_weight, config.lag_lead = (
+            lag.decay,
+            lag.mean_weight,
+            lag.lead,
+        )
     i = s.interaction
     config.impedance = i.mode == "impedance"
     config.normal_damping, config.admittance = i.normal_damping, i.admittance

@@ -241,10 +241,33 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
             "scenario": "square",
             "duration": 3.5,
             "encoder_counts": None,
+            "params": flypar.RobotParams(rotor_time_constant=0.05),
+            "plant_params": flypar.RobotParams(rotor_time_constant=0.04),
+        },
+        {
+            "scenario": "square",
+            "duration": 3.5,
+            "encoder_counts": None,
+            "controller": flypar.ControllerSettings(lateral_disturbance=True),
+            "disturbances": flypar.Disturbances(tool_force=(0.5, 0.0, 0.0), tool_force_start=3.1),
+        },
+        {
+            "scenario": "square",
+            "duration": 3.5,
+            "encoder_counts": None,
             "plant_params": flypar.RobotParams(effector_mass=0.6),
         },
     ],
-    ids=["stabilise", "square-no-noise", "disturbed", "sinusoid-wind-3d", "no-observer", "heavier"],
+    ids=[
+        "stabilise",
+        "square-no-noise",
+        "disturbed",
+        "sinusoid-wind-3d",
+        "no-observer",
+        "lag-led",
+        "lateral-disturbance",
+        "heavier",
+    ],
 )
 def test_runs_equal_the_reference(options):
     options = dict(options)

@@ -96,10 +96,17 @@ class Gains(TomlSettings):
                 raise ParameterError(name, value, "gain must be a positive number")
             object.__setattr__(self, name, float(value))
 
-    def attitude(self) -> tuple[np.ndarray, np.ndarray]:
-        """(K_pa, K_da) diagonals (4,) for q_a = [ψ, θ, φ1, φ2]."""
+    def attitude(self, lead: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """(K_pa, K_da) diagonals (4,) for q_a = [ψ, θ, φ1, φ2].
+
+        ``lead`` is the gain k ≥ 1 by which the command leads lagging rotors
+        (:class:`RotorLagModel`; 1: rotors that do not lag): it multiplies the roll loop's
+        measurement noise in the rotor commands, and the rolls' ωn becomes
+        ``roll / k^(1/3)`` so that those commands keep off the rotor limits
+        (docs/control.md, "Rotors that lag").
+        """
         kp_yp, kd_yp = pd_gains(self.yaw_pitch, self.damping)
-        kp_r, kd_r = pd_gains(self.roll, self.damping)
+        kp_r, kd_r = pd_gains(self.roll / lead ** (1.0 / 3.0), self.damping)
         return np.array([kp_yp, kp_yp, kp_r, kp_r]), np.array([kd_yp, kd_yp, kd_r, kd_r])
 
 
@@ -190,10 +197,24 @@ class ControllerSettings:
     """Control period (s)."""
     interaction: InteractionSettings = field(default_factory=InteractionSettings)
     """Force/position control in contact."""
+    lateral_disturbance: bool = False
+    """Cancel the estimated out-of-plane disturbance in the lateral loop too: the CoM's
+    unexplained x acceleration ``(M b)_x / m_t``, the CoM aimed where the tool stays at
+    x = 0 under the pitch that cancels it. Off (the default): eq. (20) as the paper
+    has it. It pays with the estimator's x, ψ and θ disturbance rates raised
+    (docs/robustness.md, "Out of the plane")."""
+    rotor_response_time: float = 0.01
+    """τ_r (s): when the model's rotors lag (``RobotParams.rotor_time_constant`` T > 0), the
+    command leads the needed forces so that the rotors, as the lag model has them, reach
+    them with this time constant instead of T (docs/control.md, "Rotors that lag"); at or
+    above T: no lead, the needed forces are commanded as they are."""
     keep_torques: bool = False
     """When a drone's four rotor forces do not fit the limits, shift them all by one
     amount: the drone keeps its torques (its attitude) and gives up thrust. Off: each
     rotor is clipped by the plant (the paper's). The push scenario turns it on."""
+
+    def __post_init__(self) -> None:
+        check_non_negative("rotor_response_time", self.rotor_response_time)
 
 
 @dataclass(frozen=True)
@@ -248,7 +269,11 @@ class CascadeController:
         s = self.settings
         self._kp_p, self._kd_p = pd_gains(s.gains.chain, s.gains.damping)
         self._kp_x, self._kd_x = pd_gains(s.gains.lateral, s.gains.damping)
-        self._kp_a, self._kd_a = s.gains.attitude()
+        self.rotor_lag = RotorLagModel.of(robot.params.rotor_time_constant, s)
+        """The model's rotor lag (``None`` for the paper's instantaneous rotors)."""
+        self._kp_a, self._kd_a = s.gains.attitude(
+            1.0 if self.rotor_lag is None else self.rotor_lag.lead
+        )
         self._total_mass = total_mass(robot)
         self._drone_mass = robot.params.drone_mass
         self._offsets = np.array(robot.params.offsets)
@@ -270,6 +295,8 @@ class CascadeController:
         self._started = False
         self._force_integral = 0.0
         self._in_contact = False
+        if self.rotor_lag is not None:
+            self.rotor_lag.reset()
 
     def step(
         self,
@@ -311,7 +338,7 @@ class CascadeController:
                 terms, q9, v9, u_p[:2], b, F_known, contact
             )
             f_u, f, u_phi = self.chain_forces(terms, q9, u_p, b, F_inv)
-        u_theta = self.lateral_loop(terms, q9, f)
+        u_theta = self.lateral_loop(terms, q9, f, b if self.settings.lateral_disturbance else None)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = self.attitude_filters(q_a_d)
         u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b, F_inv)
@@ -413,10 +440,20 @@ class CascadeController:
         M_inv_tool = terms.solve_M(self._E_tool)[:3]
         return np.linalg.solve(M_inv_tool, b[:3])
 
-    def lateral_loop(self, terms, q9, f) -> float:
-        """Eq. (19)-(20), corrected (m_t multiplies): the desired pitch u_θ (rad)."""
+    def lateral_loop(self, terms, q9, f, b=None) -> float:
+        """Eq. (19)-(20), corrected (m_t multiplies): the desired pitch u_θ (rad); with the
+        disturbance estimate ``b`` (9,), less the CoM's unexplained x acceleration."""
         vertical = np.cos(q9[self._rolls]) @ f
-        return self._total_mass * (-self._kp_x * terms.x_G - self._kd_x * terms.vx_G) / vertical
+        x_G = terms.x_G
+        b_x = 0.0
+        if b is not None:  # the unexplained x force on the whole robot is (M b)_x (q9's x
+            # moves every body): the CoM's unexplained acceleration b_x, cancelled; the
+            # pitch that cancels it leaves the tool h_G sin θ_b behind the CoM: aim the CoM
+            # there, so that the tool stays at x = 0
+            b_x = float(terms.M[0] @ b) / self._total_mass
+            x_G -= terms.h_G * np.sin(-self._total_mass * b_x / vertical)
+        u_x = -self._kp_x * x_G - self._kd_x * terms.vx_G - b_x  # eq. (19)
+        return self._total_mass * u_x / vertical
 
     def attitude_filters(self, q_a_d):
         """Filtered first and second time derivatives of q_a^d (§5.1), each (4,)."""
@@ -446,6 +483,8 @@ class CascadeController:
         (3,), for the state estimator. With ``keep_torques`` a drone beyond its rotor
         limits gives up thrust, not torque (:meth:`Mixer.keep_torques`)."""
         rotor_forces = self.mixer.rotor_forces(f, tau)
+        if self.rotor_lag is not None:  # lead the lag: the rotors reach the needed forces
+            rotor_forces = self.rotor_lag.command(rotor_forces, self.mixer)
         if keep_torques:
             rotor_forces = self.mixer.keep_torques(rotor_forces)
         self._tool_force = F
@@ -459,4 +498,58 @@ class CascadeController:
         return self._prediction(self._terms, rotor_forces, self._tool_force)
 
     def _prediction(self, terms, rotor_forces, F):
+        if self.rotor_lag is not None:  # what the lagging rotors give over the period
+            rotor_forces = self.rotor_lag.applied(self.mixer.clip(rotor_forces)[0])
         return model_acceleration(terms, self.mixer, rotor_forces, F)
+
+
+class RotorLagModel:
+    """The controller's model of its rotors' first-order lag ``T ḟ = f_cmd − f``.
+
+    It keeps the forces ``f̂`` (8,) the rotors have, as the lag says, at the start of
+    each control period. With the command held over the period, the lag is solved
+    exactly (as the plant's :class:`~flypar.world.disturbances.RotorLag`): the forces
+    end it at ``c + (f̂ − c) a`` with ``a = exp(−dt/T)`` and average ``c + (f̂ − c) w``
+    with ``w = T (1 − a)/dt``. :meth:`command` leads the needed forces ``f_n``: it asks
+    ``c = f̂ + k (f_n − f̂)`` with ``k = (1 − a_r)/(1 − a)``, ``a_r = exp(−dt/τ_r)``, so
+    that the modelled forces reach ``f_n`` with the time constant τ_r instead of T.
+    Fed the commands clipped to the rotor limits, ``f̂`` stays within them: a command
+    against a limit never winds anything up.
+    """
+
+    def __init__(self, time_constant: float, response_time: float, dt: float) -> None:
+        self.time_constant = float(time_constant)
+        self.decay = np.exp(-dt / time_constant)
+        self.mean_weight = time_constant / dt * (1.0 - self.decay)
+        response = np.exp(-dt / response_time) if response_time > 0.0 else 0.0
+        self.lead = max(1.0, (1.0 - response) / (1.0 - self.decay))
+        """k, the lead's gain (1: no lead)."""
+        self.forces: np.ndarray | None = None
+        """(8,) f̂, the modelled rotor forces at the start of this period (N)."""
+        self._next: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, time_constant: float, settings: ControllerSettings) -> RotorLagModel | None:
+        """The lag model of a robot whose rotors lag by ``time_constant`` (s), or None."""
+        if time_constant <= 0.0:
+            return None
+        return cls(time_constant, settings.rotor_response_time, settings.dt)
+
+    def reset(self) -> None:
+        """Forget the forces (the next command starts them, as the plant's lag starts)."""
+        self.forces, self._next = None, None
+
+    def command(self, needed: np.ndarray, mixer: Mixer) -> np.ndarray:
+        """The command (8,) (N) that leads ``needed`` (8,); starts a new period."""
+        if self._next is not None:
+            self.forces = self._next
+        if self.forces is None:  # the rotors spin at the first command when the run starts
+            self.forces = mixer.clip(needed)[0]
+        return self.forces + self.lead * (needed - self.forces)
+
+    def applied(self, clipped: np.ndarray) -> np.ndarray:
+        """The mean force (8,) over this period under the ``clipped`` command (8,); the
+        forces the period ends at are kept for the next."""
+        start = clipped if self.forces is None else self.forces
+        self._next = clipped + (start - clipped) * self.decay
+        return clipped + (start - clipped) * self.mean_weight

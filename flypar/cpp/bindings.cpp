@@ -124,6 +124,7 @@ NB_MODULE(_kernel, m) {
       .def_ro("A_tau_pinv", &TickTerms::A_tau_pinv)
       .def_ro("x_G", &TickTerms::x_G)
       .def_ro("vx_G", &TickTerms::vx_G)
+      .def_ro("h_G", &TickTerms::h_G)
       .def("solve_M", [](const TickTerms& t, const Vec9& b) -> Vec9 { return t.M_llt.solve(b); })
       .def("solve_J_pT",
            [](const TickTerms& t, const Vec4& b) -> Vec4 { return t.J_pT_lu.solve(b); });
@@ -159,9 +160,14 @@ NB_MODULE(_kernel, m) {
       .def_rw("offsets", &ControllerConfig::offsets)
       .def_rw("perturbation_compensation", &ControllerConfig::perturbation_compensation)
       .def_rw("keep_torques", &ControllerConfig::keep_torques)
+      .def_rw("lateral_disturbance", &ControllerConfig::lateral_disturbance)
       .def_rw("dt", &ControllerConfig::dt)
       .def_rw("sections", &ControllerConfig::sections)
       .def_rw("mixer", &ControllerConfig::mixer)
+      .def_rw("rotor_lag", &ControllerConfig::rotor_lag)
+      .def_rw("lag_decay", &ControllerConfig::lag_decay)
+      .def_rw("lag_mean_weight", &ControllerConfig::lag_mean_weight)
+      .def_rw("lag_lead", &ControllerConfig::lag_lead)
       .def_rw("impedance", &ControllerConfig::impedance)
       .def_rw("normal_damping", &ControllerConfig::normal_damping)
       .def_rw("admittance", &ControllerConfig::admittance)
@@ -227,6 +233,11 @@ NB_MODULE(_kernel, m) {
           "the tick's outputs in one array: rotor forces (8), thrusts (2), torques (6), q_a^d, "
           "its rate and acceleration, u_p, u_a, f_u (4 each), CoM (2), q̈9 (9), contact force (3)")
       .def("predict", &Cascade::predict)
+      .def_prop_ro("rotor_lag_forces",
+                   [](const Cascade& c) -> std::optional<Vec8> {
+                     if (!c.config().rotor_lag || !c.rotor_lag().started) return std::nullopt;
+                     return c.rotor_lag().forces;
+                   })
       .def("unexplained_tool_force", [](const Cascade& c, const Vec9& b) -> Vec3 {
         return c.unexplained_tool_force(b);
       })

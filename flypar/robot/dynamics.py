@@ -297,6 +297,8 @@ class TickTerms:
     A_tau_pinv : (6, 4) the minimum-norm pseudo-inverse ``A_τᵀ (A_τ A_τᵀ)⁻¹`` (eq. 28).
     M : (9, 9) eq. (14); J_p : (4, 4) eq. (2), at the plane's projection.
     x_G, vx_G : the CoM along x (m) and its rate (m/s), eq. (18)-(20).
+    h_G : the CoM's height above the tool (m): a pitch θ moves the CoM by h_G sin θ along x
+    relative to the tool.
     """
 
     M_t: np.ndarray
@@ -311,6 +313,7 @@ class TickTerms:
     J_p: np.ndarray
     x_G: float
     vx_G: float
+    h_G: float = 0.0
 
     def solve_M(self, b: np.ndarray) -> np.ndarray:
         """M⁻¹ b (eq. 15)."""
@@ -344,6 +347,7 @@ def tick_terms(robot: RobotModel, q9: ArrayLike, v9: ArrayLike) -> TickTerms:
         J_p=J_p,
         x_G=float(com[0]),
         vx_G=float(vcom[0]),
+        h_G=float(com[2] - q9[2]),
     )
 
 

@@ -14,6 +14,7 @@ void Cascade::reset() {
   started_ = false;
   force_integral_ = 0.0;
   in_contact_ = false;
+  lag_.reset();
 }
 
 void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
@@ -37,7 +38,7 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
     F_inv = &F_inv_store;
   }
   chain_forces(q9, out.u_p, b, F_inv, out.chain_forces, f, u_phi);
-  const double u_theta = lateral_loop(q9, f);
+  const double u_theta = lateral_loop(q9, f, config_.lateral_disturbance ? b : nullptr);
   const Vec4 q_a_d(0.0, u_theta, u_phi[0], u_phi[1]);
   // the attitude filters (§5.1)
   if (!started_) {
@@ -64,6 +65,7 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
   const Vec6 tau = terms_.A_tau_pinv * rhs;  // eq. (28), minimum-norm
   // allocation, and the model's prediction for the state estimator
   Vec8 rotor = config_.mixer.rotor_forces(f, tau);
+  if (config_.rotor_lag) rotor = lag_.command(rotor, config_);  // lead the lag
   if (config_.keep_torques) rotor = config_.mixer.keep_torques(rotor);
   has_tool_force_ = tool_force != nullptr;
   if (has_tool_force_) tool_force_ = *tool_force;
@@ -154,15 +156,23 @@ Vec3 Cascade::unexplained_tool_force(const Vec9& b, const TickTerms& terms) cons
   return M_inv_tool.partialPivLu().solve(b.head<3>());
 }
 
-double Cascade::lateral_loop(const Vec9& q9, const Vec2& f) const {
-  // eq. (19)-(20), corrected (m_t multiplies)
+double Cascade::lateral_loop(const Vec9& q9, const Vec2& f, const Vec9* b) const {
+  // eq. (19)-(20), corrected (m_t multiplies); with b, less the CoM's unexplained x
+  // acceleration, the CoM aimed where the tool stays at x = 0 (CascadeController.lateral_loop)
   const double vertical = std::cos(q9[PHI1]) * f[0] + std::cos(q9[PHI2]) * f[1];
-  return config_.total_mass * (-config_.kp_x * terms_.x_G - config_.kd_x * terms_.vx_G) /
-         vertical;
+  double x_G = terms_.x_G, b_x = 0.0;
+  if (b != nullptr) {
+    b_x = terms_.M_x.dot(*b) / config_.total_mass;
+    x_G -= terms_.h_G * std::sin(-config_.total_mass * b_x / vertical);
+  }
+  const double u_x = -config_.kp_x * x_G - config_.kd_x * terms_.vx_G - b_x;  // eq. (19)
+  return config_.total_mass * u_x / vertical;
 }
 
-Vec9 Cascade::prediction(const Vec8& rotor_forces, const Vec3* F) const {
-  const Eigen::Matrix<double, 2, 6> w = config_.mixer.wrenches(config_.mixer.clip(rotor_forces));
+Vec9 Cascade::prediction(const Vec8& rotor_forces, const Vec3* F) {
+  Vec8 applied = config_.mixer.clip(rotor_forces);
+  if (config_.rotor_lag) applied = lag_.applied(applied, config_);  // the lagging rotors' mean
+  const Eigen::Matrix<double, 2, 6> w = config_.mixer.wrenches(config_.mixer.clip(applied));
   Vec6 torques;
   torques << w.row(0).tail<3>().transpose(), w.row(1).tail<3>().transpose();
   Vec9 generalized = terms_.J_f.transpose() * Vec2(w(0, 2), w(1, 2)) +
@@ -171,7 +181,7 @@ Vec9 Cascade::prediction(const Vec8& rotor_forces, const Vec3* F) const {
   return terms_.M_llt.solve(generalized - terms_.c);  // eq. (15)
 }
 
-Vec9 Cascade::predict(const Vec8& rotor_forces) const {
+Vec9 Cascade::predict(const Vec8& rotor_forces) {
   return prediction(rotor_forces, has_tool_force_ ? &tool_force_ : nullptr);
 }
 

@@ -18,9 +18,13 @@ struct ControllerConfig {
   Vec2 offsets = Vec2::Zero();  // d_1, d_2 (m), eq. (29)
   bool perturbation_compensation = true;
   bool keep_torques = false;
+  bool lateral_disturbance = false;  // b in the lateral loop too
   double dt = 1e-3;
   Eigen::MatrixXd sections;  // the derivative filters' Butterworth sections (n, 5)
   Mixer mixer;
+  // RotorLagModel (off: the paper's instantaneous rotors)
+  bool rotor_lag = false;
+  double lag_decay = 0.0, lag_mean_weight = 0.0, lag_lead = 1.0;
   // InteractionSettings
   bool impedance = false;
   double normal_damping = 3.0, admittance = 5e-3, force_gain = 0.0, force_integral = 1.5;
@@ -50,6 +54,34 @@ struct ControlOutput {
   Vec3 contact_force = Vec3::Zero();
 };
 
+// flypar.control.cascade.RotorLagModel: the controller's model of its rotors' lag, whose
+// command leads the needed forces (the parameters are ControllerConfig's).
+struct RotorLagModel {
+  bool started = false, has_next = false;
+  Vec8 forces = Vec8::Zero(), next = Vec8::Zero();  // f̂ at this period's start; at its end
+
+  void reset() { started = has_next = false; }
+  // RotorLagModel.command: the command that leads `needed`; starts a new period
+  Vec8 command(const Vec8& needed, const ControllerConfig& c) {
+    if (has_next) {
+      forces = next;
+      started = true;
+    }
+    if (!started) {
+      forces = c.mixer.clip(needed);
+      started = true;
+    }
+    return forces + c.lag_lead * (needed - forces);
+  }
+  // RotorLagModel.applied: the mean force over this period under the clipped command
+  Vec8 applied(const Vec8& clipped, const ControllerConfig& c) {
+    const Vec8 start = started ? forces : clipped;
+    next = clipped + (start - clipped) * c.lag_decay;
+    has_next = true;
+    return clipped + (start - clipped) * c.lag_mean_weight;
+  }
+};
+
 class Cascade {
  public:
   Cascade(RobotPtr robot, ControllerConfig config);
@@ -60,7 +92,8 @@ class Cascade {
             const Vec4& qdd_p_d, const Vec9* b, const ContactReference* contact,
             const Vec3* tool_force, ControlOutput& out);
   // CascadeController.predict: the model's q̈9 at the last tick under rotor_forces.
-  Vec9 predict(const Vec8& rotor_forces) const;
+  Vec9 predict(const Vec8& rotor_forces);
+  const RotorLagModel& rotor_lag() const { return lag_; }
   // CascadeController.unexplained_tool_force: Λ b_tool (N) at the last tick's terms.
   Vec3 unexplained_tool_force(const Vec9& b) const { return unexplained_tool_force(b, terms_); }
   const TickTerms& terms() const { return terms_; }
@@ -76,13 +109,14 @@ class Cascade {
                    const Vec3* F_measured, const ContactReference& contact, Vec3& F_seen,
                    Vec3& F_inv);
   Vec3 unexplained_tool_force(const Vec9& b, const TickTerms& terms) const;
-  double lateral_loop(const Vec9& q9, const Vec2& f) const;
-  Vec9 prediction(const Vec8& rotor_forces, const Vec3* F) const;
+  double lateral_loop(const Vec9& q9, const Vec2& f, const Vec9* b) const;
+  Vec9 prediction(const Vec8& rotor_forces, const Vec3* F);
 
   ControllerConfig config_;
   TermsEvaluator evaluator_;
   TickTerms terms_;
   FilteredDerivative<4> attitude_derivative_;
+  RotorLagModel lag_;
   bool started_ = false;
   double force_integral_ = 0.0;
   bool in_contact_ = false;

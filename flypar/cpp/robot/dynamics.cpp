@@ -172,6 +172,8 @@ void TermsEvaluator::tick_terms(const Vec9& q9, const Vec9& v9, TickTerms& out) 
   pinocchio::centerOfMass(model, data_, q_, v_, false);
   out.x_G = data_.com[0][0];
   out.vx_G = data_.vcom[0][0];
+  out.h_G = data_.com[0][2] - q9[2];
+  out.M_x = M9_.row(0).transpose();
 }
 
 }  // namespace flypar

@@ -23,6 +23,8 @@ struct TickTerms {
   Eigen::LLT<Mat9> M_llt;                  // Cholesky of M (eq. 14)
   Eigen::PartialPivLU<Mat4> J_pT_lu;       // LU of J_pᵀ (eq. 2, 7)
   double x_G = 0.0, vx_G = 0.0;            // CoM along x (m) and its rate (m/s)
+  double h_G = 0.0;                        // the CoM's height above the tool (m)
+  Vec9 M_x = Vec9::Zero();                 // M's x row (eq. 14)
 };
 
 // Evaluates TickTerms (flypar.robot.dynamics.tick_terms); owns its Pinocchio Data.
