@@ -223,8 +223,10 @@ def test_several_robots_in_one_kernel_call_are_each_the_single_environment():
         obs, rewards, terminated, truncated, _ = vector.step(u)
         for i, env in enumerate(singles):
             o, r, term, trunc, _ = env.step(u[i])
-            assert np.array_equal(obs[i], o) and rewards[i] == r and (term, trunc) == (
-                terminated[i], truncated[i]
+            assert (
+                np.array_equal(obs[i], o)
+                and rewards[i] == r
+                and (term, trunc) == (terminated[i], truncated[i])
             )
     obs, rewards, terminated, truncated, _ = vector.step(np.zeros((3, 8)))
     assert truncated.all() and not terminated.any()
