@@ -161,6 +161,11 @@ def controller_config(robot: Robot, settings: ControllerSettings, mixer: Mixer |
     config.sections = butterworth_sections(
         s.derivative_filter_order, s.derivative_cutoff_hz, 1.0 / s.dt
     )
+    if s.attitude_feedforward == "reference":
+        config.reference_feedforward = True
+        config.reference_sections = butterworth_sections(
+            s.derivative_filter_order, s.reference_cutoff_hz, 1.0 / s.dt
+        )
     config.mixer = _mixer(Mixer(robot.params) if mixer is None else mixer)
     if lag is not None:
         config.rotor_lag = True

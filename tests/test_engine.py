@@ -248,7 +248,9 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
             "scenario": "square",
             "duration": 3.5,
             "encoder_counts": None,
-            "controller": flypar.ControllerSettings(lateral_disturbance=True),
+            "controller": flypar.ControllerSettings(
+                lateral_disturbance=True, attitude_feedforward="reference"
+            ),
             "disturbances": flypar.Disturbances(tool_force=(0.5, 0.0, 0.0), tool_force_start=3.1),
         },
         {

@@ -161,3 +161,33 @@ def test_a_known_lag_leaves_a_push_recovered():
         disturbances=flypar.Disturbances(tool_force=(0.0, 1.0, 0.0), tool_force_start=5.0),
     )
     assert recovery_time(result, 5.0, 1e-3) <= 2.0
+
+
+# -- the rolls' feedforward from the reference ------------------------------------------
+ROBUST = ControllerSettings(attitude_feedforward="reference", gains=flypar.Gains(roll=17.0))
+
+
+def test_a_lag_not_told_flies_with_the_reference_feedforward():
+    """Model 0, plant 30 ms: the paper's controller diverges (above); with the rolls'
+    feedforward taken from the reference and the rolls at 17 rad/s it completes ≤ 4 mm,
+    and the nominal square stays ≤ 0.6 mm."""
+    assert square_rms(controller=ROBUST, plant_params=lagging(0.03)) <= 4.0
+    assert square_rms(controller=ROBUST) <= 0.6
+
+
+def test_a_2N_step_with_the_reference_feedforward():
+    """2 N along +y at the tool from 5 s: ≤ 6 mm RMS (the paper's feedforward: 29 mm)."""
+    result = flypar.simulate(
+        "square",
+        controller=ControllerSettings(attitude_feedforward="reference"),
+        disturbances=flypar.Disturbances(tool_force=(0.0, 2.0, 0.0), tool_force_start=5.0),
+    )
+    assert result.summary["effector_error_mm"]["rms"] <= 6.0
+    assert recovery_time(result, 5.0, 1e-3) <= 2.5
+
+
+def test_the_reference_feedforward_is_refused_misspelt():
+    with pytest.raises(ParameterError, match="attitude_feedforward"):
+        ControllerSettings(attitude_feedforward="referance")
+    with pytest.raises(ParameterError, match="reference_cutoff_hz"):
+        ControllerSettings(attitude_feedforward="reference", reference_cutoff_hz=0.0)

@@ -54,10 +54,10 @@ from numpy.typing import ArrayLike
 from ..config import TomlSettings
 from ..errors import ParameterError
 from ..robot.allocation import Mixer
-from ..robot.dynamics import tick_terms, total_mass
+from ..robot.dynamics import passive_chain_terms, tick_terms, total_mass
 from ..robot.model import PHI1, PHI2, Q_A, Q_P
 from ..robot.robot import Robot
-from ..validation import as_vector, check_non_negative
+from ..validation import as_vector, check_non_negative, check_positive
 from .filters import FilteredDerivative
 
 
@@ -110,6 +110,8 @@ class Gains(TomlSettings):
         return np.array([kp_yp, kp_yp, kp_r, kp_r]), np.array([kd_yp, kd_yp, kd_r, kd_r])
 
 
+#: Where the attitude loop's feedforward comes from (ControllerSettings.attitude_feedforward).
+ATTITUDE_FEEDFORWARDS = ("measured", "reference")
 #: Force/position control modes of the chain loop in contact.
 INTERACTION_MODES = ("force", "impedance")
 
@@ -203,6 +205,16 @@ class ControllerSettings:
     x = 0 under the pitch that cancels it. Off (the default): eq. (20) as the paper
     has it. It pays with the estimator's x, ψ and θ disturbance rates raised
     (docs/robustness.md, "Out of the plane")."""
+    attitude_feedforward: str = "measured"
+    """Where the attitude loop's feedforward q̇_a^d, q̈_a^d comes from. ``"measured"``
+    (the paper's, §5.1): the filtered derivatives of q_a^d itself, whose rolls (eq. 25)
+    follow the measured chain, so that the feedforward carries feedback, lagged by the
+    2 Hz filter. ``"reference"``: the filtered derivatives of the rolls eq. (25) gives for
+    the reference alone, ``f_u = M_t q̈_p^d + c_t`` at the desired chain (q_p^d, q̇_p^d):
+    a smooth signal, filtered at ``reference_cutoff_hz`` with little lag (docs/control.md,
+    "The rolls' feedforward"). q_a^d itself, the PD's target, is the same in both."""
+    reference_cutoff_hz: float = 10.0
+    """Cut-off (Hz) of the filters of the ``"reference"`` feedforward."""
     rotor_response_time: float = 0.01
     """τ_r (s): when the model's rotors lag (``RobotParams.rotor_time_constant`` T > 0), the
     command leads the needed forces so that the rotors, as the lag model has them, reach
@@ -215,6 +227,13 @@ class ControllerSettings:
 
     def __post_init__(self) -> None:
         check_non_negative("rotor_response_time", self.rotor_response_time)
+        check_positive("reference_cutoff_hz", self.reference_cutoff_hz)
+        if self.attitude_feedforward not in ATTITUDE_FEEDFORWARDS:
+            raise ParameterError(
+                "attitude_feedforward",
+                self.attitude_feedforward,
+                f"must be one of {ATTITUDE_FEEDFORWARDS}",
+            )
 
 
 @dataclass(frozen=True)
@@ -284,6 +303,11 @@ class CascadeController:
         self._attitude_derivative = FilteredDerivative(
             s.derivative_filter_order, s.derivative_cutoff_hz, s.dt, 4, second=True
         )
+        self._reference_derivative = None
+        if s.attitude_feedforward == "reference":
+            self._reference_derivative = FilteredDerivative(
+                s.derivative_filter_order, s.reference_cutoff_hz, s.dt, 4, second=True
+            )
         self._started = False
         self._force_integral = 0.0
         self._in_contact = False
@@ -340,7 +364,7 @@ class CascadeController:
             f_u, f, u_phi = self.chain_forces(terms, q9, u_p, b, F_inv)
         u_theta = self.lateral_loop(terms, q9, f, b if self.settings.lateral_disturbance else None)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
-        qd_a_d, qdd_a_d = self.attitude_filters(q_a_d)
+        qd_a_d, qdd_a_d = self.attitude_filters(q_a_d, q9, v9, q_p_d, qd_p_d, qdd_p_d)
         u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b, F_inv)
         rotor_forces, predicted = self.allocate(terms, f, tau, F_known, self.settings.keep_torques)
         return ControlOutput(
@@ -455,12 +479,29 @@ class CascadeController:
         u_x = -self._kp_x * x_G - self._kd_x * terms.vx_G - b_x  # eq. (19)
         return self._total_mass * u_x / vertical
 
-    def attitude_filters(self, q_a_d):
-        """Filtered first and second time derivatives of q_a^d (§5.1), each (4,)."""
+    def attitude_filters(self, q_a_d, q9=None, v9=None, q_p_d=None, qd_p_d=None, qdd_p_d=None):
+        """Filtered first and second time derivatives (4,) of q_a^d (§5.1), or of the
+        reference's attitude (:meth:`reference_attitude`) with ``attitude_feedforward =
+        "reference"`` (the state and the chain's reference are then needed)."""
+        derivative, signal = self._attitude_derivative, q_a_d
+        if self._reference_derivative is not None:
+            derivative = self._reference_derivative
+            signal = self.reference_attitude(q9, v9, q_p_d, qd_p_d, qdd_p_d)
         if not self._started:
-            self._attitude_derivative.reset(q_a_d)
+            derivative.reset(signal)
             self._started = True
-        return self._attitude_derivative(q_a_d)
+        return derivative(signal)
+
+    def reference_attitude(self, q9, v9, q_p_d, qd_p_d, qdd_p_d) -> np.ndarray:
+        """q_a (4,) the reference alone asks for: [0, 0, u_φ1, u_φ2] with the rolls of
+        eq. (25) for ``f_u = M_t q̈_p^d + c_t`` (eq. 22) at the desired chain (q_p^d,
+        q̇_p^d), the drones' rolls as measured."""
+        q, v = q9.copy(), v9.copy()
+        q[self._q_p], v[self._q_p] = q_p_d, qd_p_d
+        M_t, c_t = passive_chain_terms(self.robot, q, v)
+        f_u = M_t @ qdd_p_d + c_t  # eq. (22), the reference's share
+        u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
+        return np.array([0.0, 0.0, u_phi[0], u_phi[1]])
 
     def attitude_loop(self, terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b=None, F=None):
         """Eq. (27), (29), (28): (u_a (4,), thrusts f (2,), torques τ (6,)); ``F`` (3,) a

@@ -163,6 +163,8 @@ NB_MODULE(_kernel, m) {
       .def_rw("lateral_disturbance", &ControllerConfig::lateral_disturbance)
       .def_rw("dt", &ControllerConfig::dt)
       .def_rw("sections", &ControllerConfig::sections)
+      .def_rw("reference_feedforward", &ControllerConfig::reference_feedforward)
+      .def_rw("reference_sections", &ControllerConfig::reference_sections)
       .def_rw("mixer", &ControllerConfig::mixer)
       .def_rw("rotor_lag", &ControllerConfig::rotor_lag)
       .def_rw("lag_decay", &ControllerConfig::lag_decay)
@@ -191,6 +193,9 @@ NB_MODULE(_kernel, m) {
            [](Cascade* self, std::shared_ptr<Robot> robot, const ControllerConfig& config) {
              if (config.sections.cols() != 5 || config.sections.rows() < 1)
                throw std::invalid_argument("the filter sections must be an (n, 5) array");
+             if (config.reference_feedforward && (config.reference_sections.cols() != 5 ||
+                                                  config.reference_sections.rows() < 1))
+               throw std::invalid_argument("the reference's filter sections must be (n, 5)");
              new (self) Cascade(std::move(robot), config);
            })
       .def("reset", &Cascade::reset)

@@ -281,6 +281,13 @@ def _passive_chain(robot: RobotModel, q9: np.ndarray, v9: np.ndarray):
     return M_t, c_t, J_p
 
 
+def passive_chain_terms(robot: RobotModel, q9: np.ndarray, v9: np.ndarray):
+    """M_t (4, 4) and c_t (4,) of eq. (11) at the plane's projection of (q9, v9) (9,),
+    unchecked (:func:`passive_chain_model` checks the singularity)."""
+    M_t, c_t, _ = _passive_chain(robot, *_planar(q9, v9))
+    return M_t, c_t
+
+
 # ---------------------------------------------------------------------------
 # One control tick's terms (the compiled engine mirrors this: flypar/cpp/robot/dynamics.cpp)
 # ---------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 from ..errors import ParameterError, SingularityError
 from ..robot.capability import MAP_RANGE_DEG, check_angle_deg, force_capability
 from ..robot.robot import Robot
+from ..viz.plots import pyplot
 
 #: The four directions of :func:`capability_map`: name → (y, z).
 DIRECTIONS = {"+y": (1.0, 0.0), "-y": (-1.0, 0.0), "+z": (0.0, 1.0), "-z": (0.0, -1.0)}
@@ -65,16 +66,15 @@ def capability_figure(robot: Robot, phi_deg: float, q21_deg: float, path=None, s
         If an angle is outside :data:`ANGLE_RANGE_DEG` or q21 is in the singular band
         (:func:`check_angle_deg`), or the pose cannot be held at rest.
     """
-    import matplotlib
-
     phi_deg = check_angle_deg("phi_deg", phi_deg)
     q21_deg = check_angle_deg("q21_deg", q21_deg, singular_band=True)
     angles = np.radians(np.arange(0.0, 360.0, 5.0))  # the pose's reach first: it may not hover
     q_p = [0.0, 1.5, math.radians(phi_deg), math.radians(q21_deg)]
     reach = [force_capability(robot, q_p, (math.cos(a), math.sin(a))) for a in angles]
-    if path is not None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    if path is not None:  # written to a file: Agg, unless a notebook shows it inline
+        plt = pyplot()
+    else:
+        import matplotlib.pyplot as plt
 
     phi = _map_axis(phi_deg, step)
     q21 = _map_axis(q21_deg, step)

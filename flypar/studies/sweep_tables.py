@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..robot.params import RobotParams
+from ..viz.plots import pyplot
 
 
 def aggregate(runs: Iterable[dict]) -> list[dict]:
@@ -134,10 +135,7 @@ def _save(fig, path: Path) -> None:
 def mismatch_figure(runs: Sequence[dict], mismatch: float, target_mm: float = 3.0):
     """A mismatch sweep's effector RMS per run, against the plant's tool-mass and
     drone-mass errors (%), with the runs that did not complete marked."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     model = RobotParams()
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), layout="constrained", sharey=True)
@@ -165,10 +163,7 @@ def mismatch_figure(runs: Sequence[dict], mismatch: float, target_mm: float = 3.
 
 def sweep_figure(table: Sequence[dict]):
     """The effector error against the noise; a level with no successful run is marked."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     ok = [r for r in table if r["succeeded"] > 0]
@@ -326,10 +321,7 @@ def _run_lines(runs: Sequence[dict], columns: Sequence[str]) -> list[str]:
 def conditions_figure(runs: Sequence[dict], panels: Sequence[str], target_mm: float = 3.0):
     """A conditions sweep's effector RMS per run against each drawn condition of ``panels``
     (keys of :data:`PANELS`), the runs that did not complete marked."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.ticker import FormatStrFormatter, LogFormatter, MaxNLocator
 
     fig, axes = plt.subplots(

@@ -97,14 +97,20 @@ def pose_figure(robot: Robot, q9: ArrayLike, path: str | Path | None = None, tit
 
 
 # -- figures of a closed-loop run (paper §5) -----------------------------------
-def _figure(**kwargs):
+def pyplot():
+    """matplotlib.pyplot, on the Agg backend unless a notebook's inline backend is on
+    (which is kept: figures written to files then still show in the notebook)."""
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
         matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    return plt.subplots(layout="constrained", **kwargs)
+    return plt
+
+
+def _figure(**kwargs):
+    return pyplot().subplots(layout="constrained", **kwargs)
 
 
 def figure_rolls(result):

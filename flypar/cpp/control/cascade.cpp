@@ -8,7 +8,10 @@ namespace flypar {
 Cascade::Cascade(RobotPtr robot, ControllerConfig config)
     : config_(std::move(config)),
       evaluator_(std::move(robot)),
-      attitude_derivative_(config_.sections, config_.dt) {}
+      attitude_derivative_(config_.sections, config_.dt),
+      reference_derivative_(
+          config_.reference_feedforward ? config_.reference_sections : config_.sections,
+          config_.dt) {}
 
 void Cascade::reset() {
   started_ = false;
@@ -40,13 +43,18 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
   chain_forces(q9, out.u_p, b, F_inv, out.chain_forces, f, u_phi);
   const double u_theta = lateral_loop(q9, f, config_.lateral_disturbance ? b : nullptr);
   const Vec4 q_a_d(0.0, u_theta, u_phi[0], u_phi[1]);
-  // the attitude filters (§5.1)
+  // the attitude filters (§5.1), of q_a^d or of the reference's attitude
+  FilteredDerivative<4>& derivative =
+      config_.reference_feedforward ? reference_derivative_ : attitude_derivative_;
+  const Vec4 signal = config_.reference_feedforward
+                          ? reference_attitude(q9, v9, q_p_d, qd_p_d, qdd_p_d)
+                          : q_a_d;
   if (!started_) {
-    attitude_derivative_.reset(q_a_d);
+    derivative.reset(signal);
     started_ = true;
   }
   Vec4 qd_a_d, qdd_a_d;
-  attitude_derivative_(q_a_d, qd_a_d, qdd_a_d);
+  derivative(signal, qd_a_d, qdd_a_d);
   // the attitude loop, eq. (27), (29), (28)
   Vec4 e_a, ed_a, asked;
   for (int k = 0; k < 4; ++k) {
@@ -179,6 +187,19 @@ Vec9 Cascade::prediction(const Vec8& rotor_forces, const Vec3* F) {
                      terms_.J_tau.transpose() * torques;
   if (F != nullptr) generalized.head<3>() += *F;
   return terms_.M_llt.solve(generalized - terms_.c);  // eq. (15)
+}
+
+Vec4 Cascade::reference_attitude(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d,
+                                 const Vec4& qd_p_d, const Vec4& qdd_p_d) {
+  Vec9 q = q9, v = v9;
+  for (int k = 0; k < 4; ++k) {
+    q[Q_P[k]] = q_p_d[k];
+    v[Q_P[k]] = qd_p_d[k];
+  }
+  evaluator_.chain_terms(q, v, reference_terms_);
+  const Vec4 f_u = reference_terms_.M_t * qdd_p_d + reference_terms_.c_t;  // eq. (22)
+  // eq. (25), corrected; rows of f_u: each drone's y and z force
+  return Vec4(0.0, 0.0, std::atan2(-f_u[0], f_u[1]), std::atan2(-f_u[2], f_u[3]));
 }
 
 Vec9 Cascade::predict(const Vec8& rotor_forces) {

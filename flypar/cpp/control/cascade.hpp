@@ -21,6 +21,9 @@ struct ControllerConfig {
   bool lateral_disturbance = false;  // b in the lateral loop too
   double dt = 1e-3;
   Eigen::MatrixXd sections;  // the derivative filters' Butterworth sections (n, 5)
+  // attitude_feedforward == "reference": the reference's rolls, filtered by these sections
+  bool reference_feedforward = false;
+  Eigen::MatrixXd reference_sections;
   Mixer mixer;
   // RotorLagModel (off: the paper's instantaneous rotors)
   bool rotor_lag = false;
@@ -111,11 +114,15 @@ class Cascade {
   Vec3 unexplained_tool_force(const Vec9& b, const TickTerms& terms) const;
   double lateral_loop(const Vec9& q9, const Vec2& f, const Vec9* b) const;
   Vec9 prediction(const Vec8& rotor_forces, const Vec3* F);
+  // CascadeController.reference_attitude
+  Vec4 reference_attitude(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
+                          const Vec4& qdd_p_d);
 
   ControllerConfig config_;
   TermsEvaluator evaluator_;
   TickTerms terms_;
-  FilteredDerivative<4> attitude_derivative_;
+  FilteredDerivative<4> attitude_derivative_, reference_derivative_;
+  TickTerms reference_terms_;  // M_t, c_t at the desired chain (attitude_feedforward)
   RotorLagModel lag_;
   bool started_ = false;
   double force_integral_ = 0.0;
