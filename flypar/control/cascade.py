@@ -211,8 +211,10 @@ class ControllerSettings:
     follow the measured chain, so that the feedforward carries feedback, lagged by the
     2 Hz filter. ``"reference"``: the filtered derivatives of the rolls eq. (25) gives for
     the reference alone, ``f_u = M_t q̈_p^d + c_t`` at the desired chain (q_p^d, q̇_p^d):
-    a smooth signal, filtered at ``reference_cutoff_hz`` with little lag (docs/control.md,
-    "The rolls' feedforward"). q_a^d itself, the PD's target, is the same in both."""
+    a smooth signal, filtered at ``reference_cutoff_hz`` with little lag, and the pitch's
+    from the lateral loop's model of the CoM (:meth:`CascadeController.pitch_derivatives`)
+    (docs/control.md, "The attitude's feedforward"). q_a^d itself, the PD's target, is the
+    same in both."""
     reference_cutoff_hz: float = 10.0
     """Cut-off (Hz) of the filters of the ``"reference"`` feedforward."""
     rotor_response_time: float = 0.01
@@ -365,6 +367,9 @@ class CascadeController:
         u_theta = self.lateral_loop(terms, q9, f, b if self.settings.lateral_disturbance else None)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = self.attitude_filters(q_a_d, q9, v9, q_p_d, qd_p_d, qdd_p_d)
+        if self._reference_derivative is not None:  # the pitch's, from the lateral loop's model
+            b_lateral = b if self.settings.lateral_disturbance else None
+            qd_a_d[1], qdd_a_d[1] = self.pitch_derivatives(terms, q9, v9, f, b_lateral)
         u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b, F_inv)
         rotor_forces, predicted = self.allocate(terms, f, tau, F_known, self.settings.keep_torques)
         return ControlOutput(
@@ -478,6 +483,22 @@ class CascadeController:
             x_G -= terms.h_G * np.sin(-self._total_mass * b_x / vertical)
         u_x = -self._kp_x * x_G - self._kd_x * terms.vx_G - b_x  # eq. (19)
         return self._total_mass * u_x / vertical
+
+    def pitch_derivatives(self, terms, q9, v9, f, b=None) -> tuple[float, float]:
+        """d/dt and d²/dt² (rad/s, rad/s²) of the lateral loop's pitch u_θ = m_t u_x / V
+        (eq. 20, V the thrusts' vertical sum, held), from the model of the CoM's motion:
+        ẍ_G = V sin θ / m_t (+ b_x, the unexplained part, when the loop cancels it) and
+        x⃛_G = V cos θ θ̇ / m_t. Fed forward, they let the pitch follow u_θ whatever the
+        lateral loop's bandwidth (the filtered derivatives lag it by the filter)."""
+        vertical = np.cos(q9[self._rolls]) @ f
+        m = self._total_mass
+        b_x = 0.0 if b is None else float(terms.M[0] @ b) / m
+        theta, theta_rate = q9[4], v9[4]
+        a_G = vertical * np.sin(theta) / m + b_x
+        j_G = vertical * np.cos(theta) * theta_rate / m
+        du_x = -self._kp_x * terms.vx_G - self._kd_x * a_G  # d/dt of eq. (19)
+        ddu_x = -self._kp_x * a_G - self._kd_x * j_G
+        return m * du_x / vertical, m * ddu_x / vertical
 
     def attitude_filters(self, q_a_d, q9=None, v9=None, q_p_d=None, qd_p_d=None, qdd_p_d=None):
         """Filtered first and second time derivatives (4,) of q_a^d (§5.1), or of the

@@ -55,6 +55,9 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
   }
   Vec4 qd_a_d, qdd_a_d;
   derivative(signal, qd_a_d, qdd_a_d);
+  if (config_.reference_feedforward)  // the pitch's, from the lateral loop's model
+    pitch_derivatives(q9, v9, f, config_.lateral_disturbance ? b : nullptr, qd_a_d[1],
+                      qdd_a_d[1]);
   // the attitude loop, eq. (27), (29), (28)
   Vec4 e_a, ed_a, asked;
   for (int k = 0; k < 4; ++k) {
@@ -187,6 +190,19 @@ Vec9 Cascade::prediction(const Vec8& rotor_forces, const Vec3* F) {
                      terms_.J_tau.transpose() * torques;
   if (F != nullptr) generalized.head<3>() += *F;
   return terms_.M_llt.solve(generalized - terms_.c);  // eq. (15)
+}
+
+void Cascade::pitch_derivatives(const Vec9& q9, const Vec9& v9, const Vec2& f, const Vec9* b,
+                                double& rate, double& acceleration) const {
+  const double vertical = std::cos(q9[PHI1]) * f[0] + std::cos(q9[PHI2]) * f[1];
+  const double m = config_.total_mass;
+  const double b_x = b == nullptr ? 0.0 : terms_.M_x.dot(*b) / m;
+  const double a_G = vertical * std::sin(q9[THETA]) / m + b_x;
+  const double j_G = vertical * std::cos(q9[THETA]) * v9[THETA] / m;
+  const double du_x = -config_.kp_x * terms_.vx_G - config_.kd_x * a_G;  // d/dt of eq. (19)
+  const double ddu_x = -config_.kp_x * a_G - config_.kd_x * j_G;
+  rate = m * du_x / vertical;
+  acceleration = m * ddu_x / vertical;
 }
 
 Vec4 Cascade::reference_attitude(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d,

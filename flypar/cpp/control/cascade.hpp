@@ -114,6 +114,9 @@ class Cascade {
   Vec3 unexplained_tool_force(const Vec9& b, const TickTerms& terms) const;
   double lateral_loop(const Vec9& q9, const Vec2& f, const Vec9* b) const;
   Vec9 prediction(const Vec8& rotor_forces, const Vec3* F);
+  // CascadeController.pitch_derivatives: d/dt, d²/dt² of u_θ from the CoM's model
+  void pitch_derivatives(const Vec9& q9, const Vec9& v9, const Vec2& f, const Vec9* b,
+                         double& rate, double& acceleration) const;
   // CascadeController.reference_attitude
   Vec4 reference_attitude(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
                           const Vec4& qdd_p_d);
