@@ -19,6 +19,7 @@ from .control.cascade import (
 )
 from .control.estimator import EstimatorSettings
 from .control.interaction import PushPlan, push_wall
+from .control.presets import out_of_plane_settings
 from .control.trajectory import Trajectory, hold, square
 from .engine import CompiledController, CompiledEstimator, CompiledPlant
 from .errors import (
@@ -112,6 +113,7 @@ __all__ = [
     "hold",
     "hover_equilibrium",
     "load_robot",
+    "out_of_plane_settings",
     "push_wall",
     "simulate",
     "square",

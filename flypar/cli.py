@@ -336,6 +336,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     extra = {"t_e": args.te} if scenario == "square" else {}  # the others have no --te
     if scenario == "push":
         extra.update(_push_options(args))
+    elif args.out_of_plane:  # its controller (with the gains asked for) and estimator
+        from .control.presets import out_of_plane_settings
+
+        own = gains if (args.gains or args.gain) else None
+        extra.update(out_of_plane_settings(own, not args.no_perturbation_compensation))
     out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
     save = {
         "formats": args.format,
@@ -501,6 +506,16 @@ def _add_gain_flags(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_out_of_plane_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--out-of-plane",
+        action="store_true",
+        help="cancel forces out of the robot's plane: the lateral loop cancels the "
+        "estimated x force, at 4 rad/s, with the attitude's feedforward from the models "
+        "(flypar.out_of_plane_settings; --gains/--gain then replace its gains)",
+    )
+
+
 def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     _add_params(parser)
     _add_gain_flags(parser)
@@ -533,6 +548,8 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     parser.add_argument(
         "--no-perturbation-compensation", action="store_true", help="switch eq. (29) off"
     )
+    if scenario != "push":  # the push flies its own controller (it keeps torques)
+        _add_out_of_plane_flag(parser)
     parser.add_argument(
         "--out",
         metavar="DIR",
@@ -755,6 +772,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         disturbance_observer=not args.no_disturbance_observer,
         mismatch=args.mismatch,
         conditions=conditions,
+        out_of_plane=args.out_of_plane,
         workers=args.workers,
         scheduler=args.scheduler,
         out=args.out,
@@ -856,6 +874,7 @@ def _add_sweep_command(command) -> None:
     p = command("sweep", _cmd_sweep, "Monte Carlo robustness: the square for noise levels × seeds")
     _add_params(p)
     _add_gain_flags(p)
+    _add_out_of_plane_flag(p)
     noise = p.add_mutually_exclusive_group()
     noise.add_argument(
         "--noise",

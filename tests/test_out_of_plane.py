@@ -1,9 +1,10 @@
 """Out of the plane: the lateral loop with the disturbance estimation, and a day in the lab.
 
-The configuration docs/robustness.md ("Out of the plane") measures: the attitude's
-feedforward from the models (``attitude_feedforward="reference"``), the CoM's unexplained
-x acceleration cancelled (``lateral_disturbance``), the lateral loop at 4 rad/s and the
-estimator's x, ψ and θ disturbance rates at 0.1. The square: t_e = 3 s, noise ±1e-3,
+The configuration docs/robustness.md ("Out of the plane") measures,
+:func:`flypar.out_of_plane_settings`: the attitude's feedforward from the models
+(``attitude_feedforward="reference"``), the CoM's unexplained x acceleration cancelled
+(``lateral_disturbance``), the lateral loop at 4 rad/s and the estimator's x, ψ and θ
+disturbance rates at 0.1. The square: t_e = 3 s, noise ±1e-3,
 seed 0, effector RMS over the square.
 """
 
@@ -15,19 +16,12 @@ import numpy as np
 import pytest
 
 import flypar
-from flypar import ControllerSettings, Disturbances, EstimatorSettings, Gains, RobotParams
-from flypar.control.estimator import DISTURBANCE_NOISE
+from flypar import Disturbances, RobotParams
+from flypar.cli import main
 from flypar.studies.robustness import recovery_time
 from flypar.studies.sweep import Conditions, mismatched_params
 
-RATES = list(DISTURBANCE_NOISE)
-RATES[0] = RATES[3] = RATES[4] = 0.1  # x, ψ, θ
-OUT_OF_PLANE = {
-    "controller": ControllerSettings(
-        attitude_feedforward="reference", lateral_disturbance=True, gains=Gains(lateral=4.0)
-    ),
-    "estimator": EstimatorSettings(disturbance_noise=tuple(RATES)),
-}
+OUT_OF_PLANE = flypar.out_of_plane_settings()
 X_STEP = Disturbances(tool_force=(0.5, 0.0, 0.0), tool_force_start=5.0)
 
 
@@ -112,3 +106,40 @@ def test_twenty_lab_days():
     ours = lab_days(20, **OUT_OF_PLANE)
     assert np.all(np.isfinite(ours))
     assert np.mean(ours) <= 4.0
+
+
+def test_the_settings_are_what_they_say():
+    settings = flypar.out_of_plane_settings()
+    controller, estimator = settings["controller"], settings["estimator"]
+    assert controller.lateral_disturbance and controller.attitude_feedforward == "reference"
+    assert controller.gains == flypar.Gains(lateral=4.0)
+    rates = np.array(estimator.disturbance_noise)
+    assert np.all(rates[[0, 3, 4]] == 0.1)
+    assert np.all(
+        rates[[1, 2, 5, 6, 7, 8]]
+        == np.array(flypar.EstimatorSettings().disturbance_noise)[[1, 2, 5, 6, 7, 8]]
+    )
+    own = flypar.Gains(lateral=3.0, roll=17.0)
+    assert flypar.out_of_plane_settings(own)["controller"].gains == own
+
+
+def test_the_cli_flies_out_of_the_plane(tmp_path, capsys):
+    """``--out-of-plane`` on a run and on a sweep: the x force of the test above."""
+    import json
+
+    status = main(
+        ["square", "--out-of-plane", "--tool-force", "0.5,0,0", "--tool-force-start", "5",
+         "--quiet", "--out", str(tmp_path / "run")]
+    )  # fmt: skip
+    assert status == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    reference = flypar.simulate("square", disturbances=X_STEP, **OUT_OF_PLANE)
+    rms = reference.summary["effector_error_mm"]["rms"]
+    assert summary["effector_error_mm"]["rms"] == pytest.approx(rms, rel=1e-12)
+    status = main(
+        ["sweep", "--out-of-plane", "--seeds", "2", "--duration", "3.5", "--workers", "1",
+         "--out", str(tmp_path / "sweep")]
+    )  # fmt: skip
+    assert status == 0
+    assert json.loads((tmp_path / "sweep" / "sweep.json").read_text())["out_of_plane"] is True
+    capsys.readouterr()

@@ -14,6 +14,7 @@ from .cascade import (
     Gains,
     InteractionSettings,
 )
+from .presets import out_of_plane_settings
 
 __all__ = [
     "CascadeController",
@@ -22,4 +23,5 @@ __all__ = [
     "ControllerSettings",
     "Gains",
     "InteractionSettings",
+    "out_of_plane_settings",
 ]

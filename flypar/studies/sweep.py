@@ -350,6 +350,7 @@ def run_one(
     disturbance_observer: bool = True,
     mismatch: float = 0.0,
     conditions: dict | None = None,
+    out_of_plane: bool = False,
 ) -> dict:
     """One square run; returns its row of ``runs.csv`` (never raises for a diverged run).
 
@@ -361,6 +362,7 @@ def run_one(
     and the row keeps the run's conditions (:data:`CONDITION_FIELDS`).
     """
     from ..control.cascade import Gains
+    from ..control.presets import out_of_plane_settings
     from ..sim import simulate
 
     started = time.perf_counter()
@@ -371,10 +373,12 @@ def run_one(
         robot_params, plant, world = _run_setup(
             params, plant_params, disturbances, mismatch, seed, conditions, drawn, row
         )
+        run_gains = Gains.from_dict(gains) if gains else None
+        settings = out_of_plane_settings(run_gains) if out_of_plane else {"gains": run_gains}
         result = simulate(
             "square",
             params=robot_params,
-            gains=Gains.from_dict(gains) if gains else None,
+            **settings,
             t_e=t_e,
             noise=noise,
             seed=seed,
@@ -521,6 +525,7 @@ def sweep(
     disturbance_observer: bool = True,
     mismatch: float = 0.0,
     conditions: Conditions | None = None,
+    out_of_plane: bool = False,
     workers: int | None = None,
     scheduler: str | None = None,
     out: str | Path | None = None,
@@ -551,6 +556,9 @@ def sweep(
         ``runs.csv`` keeps each run's (:data:`CONDITION_FIELDS`, and ``noise``),
         ``sweep.md`` lists them run by run under the table (with the worst run), and
         ``conditions.png`` plots the errors against those drawn from a range.
+    out_of_plane : bool
+        Fly every run with :func:`flypar.control.out_of_plane_settings` (the lateral
+        loop cancelling the estimated x force; ``gains`` then replace its gains).
     workers : int, optional
         Local processes (default: the machine's cores). Ignored with ``scheduler``.
     scheduler : str, optional
@@ -590,6 +598,8 @@ def sweep(
     }
     if conditions is not None:  # absent otherwise: sweeps without conditions resume as before
         config["conditions"] = asdict(conditions)
+    if out_of_plane:  # likewise
+        config["out_of_plane"] = True
     folder = None
     done: list[dict] = []
     if out is not None:
@@ -723,7 +733,12 @@ def _run_all(tasks, config, folder, resume, workers, scheduler, progress):
     client = pool = None
     arguments = tuple(
         config[k] for k in ("t_e", "duration", "params", "gains", "plant_params", "disturbances")
-    ) + (config["disturbance_observer"], config["mismatch"], config.get("conditions"))
+    ) + (
+        config["disturbance_observer"],
+        config["mismatch"],
+        config.get("conditions"),
+        config.get("out_of_plane", False),
+    )
     try:
         if not tasks:
             completed = []
