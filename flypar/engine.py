@@ -157,6 +157,7 @@ def controller_config(robot: Robot, settings: ControllerSettings, mixer: Mixer |
     config.perturbation_compensation = s.perturbation_compensation
     config.keep_torques = s.keep_torques
     config.lateral_disturbance = s.lateral_disturbance
+    config.yaw_gives_way = s.yaw_gives_way
     config.dt = s.dt
     config.sections = butterworth_sections(
         s.derivative_filter_order, s.derivative_cutoff_hz, 1.0 / s.dt

@@ -249,9 +249,14 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
             "duration": 3.5,
             "encoder_counts": None,
             "controller": flypar.ControllerSettings(
-                lateral_disturbance=True, attitude_feedforward="reference"
+                lateral_disturbance=True, attitude_feedforward="reference", yaw_gives_way=True
             ),
-            "disturbances": flypar.Disturbances(tool_force=(0.5, 0.0, 0.0), tool_force_start=3.1),
+            "disturbances": flypar.Disturbances(
+                tool_force=(0.5, 0.0, 0.0),
+                tool_force_start=3.1,
+                wind_std=0.3,
+                wind_axes="xyz",
+            ),
         },
         {
             "scenario": "square",

@@ -54,13 +54,19 @@ def test_a_3d_wind_is_rejected_better_but_not_to_2mm():
 
 
 def test_a_stronger_3d_wind_asks_for_more_yaw_than_the_rotors_have():
-    """0.2 N std (0.5 s): the drones' x forces make a yaw moment beyond the drag moments';
-    the run diverges, and its summary records the yaw it was short of."""
+    """0.2 N std (0.5 s): the drones' x forces make a yaw moment beyond the drag moments'.
+    Clipped rotor by rotor, the rolls lose their torques and the run diverges, its summary
+    recording the yaw it was short of; with the yaw giving way first it completes."""
     wind = Disturbances(wind_std=0.2, wind_correlation_time=0.5, wind_axes="xyz")
+    clipped = dict(
+        OUT_OF_PLANE, controller=replace(OUT_OF_PLANE["controller"], yaw_gives_way=False)
+    )
     with pytest.raises(flypar.DivergenceError) as info:
-        flypar.simulate("square", disturbances=wind, **OUT_OF_PLANE)
+        flypar.simulate("square", disturbances=wind, **clipped)
     assert 2.0 < info.value.time < 3.0
     assert info.value.result.summary["yaw_authority"]["ticks"] > 0
+    result = flypar.simulate("square", disturbances=wind, **OUT_OF_PLANE)
+    assert result.summary["effector_error_mm"]["rms"] <= 10.0
 
 
 def lab_days(n: int, **options) -> np.ndarray:

@@ -191,3 +191,29 @@ def test_the_reference_feedforward_is_refused_misspelt():
         ControllerSettings(attitude_feedforward="referance")
     with pytest.raises(ParameterError, match="reference_cutoff_hz"):
         ControllerSettings(attitude_feedforward="reference", reference_cutoff_hz=0.0)
+
+
+# -- the yaw gives way ------------------------------------------------------------------
+def test_the_yaw_gives_way_and_nothing_else():
+    """Forces whose yaw share breaks a limit: the yaw is scaled to the largest share that
+    fits; each drone's thrust, τx and τy are kept exactly; forces that fit are unchanged;
+    a drone whose thrust and roll alone break a limit gets no yaw at all."""
+    params = RobotParams()
+    mixer = Mixer(params)
+    L, c = params.arm_length, params.yaw_moment_coefficient
+    thrusts, torques = np.array([40.0, 20.0]), np.array([0.3, -0.2, 0.4, 0.1, 0.0, -0.05])
+    forces = mixer.rotor_forces(thrusts, torques)
+    given = mixer.yaw_gives_way(forces)
+    for rows in (slice(0, 4), slice(4, 8)):
+        f, g = forces[rows], given[rows]
+        assert g.sum() == pytest.approx(f.sum(), rel=1e-14)  # thrust
+        assert L * (g[1] - g[3]) == pytest.approx(L * (f[1] - f[3]), abs=1e-14)  # τx
+        assert L * (g[2] - g[0]) == pytest.approx(L * (f[2] - f[0]), abs=1e-14)  # τy
+        assert g.min() >= 0.0 - 1e-12 and g.max() <= 12.0 + 1e-12
+    # drone 1 (40 N, 0.4 N·m of yaw) hits 12 N: its yaw is cut to what fits, exactly
+    yaw = c * (given[0] - given[1] + given[2] - given[3])
+    assert 0.0 < yaw < 0.4 and given[:4].max() == pytest.approx(12.0, abs=1e-12)
+    np.testing.assert_array_equal(given[4:], forces[4:])  # drone 2 fits: unchanged
+    over = mixer.rotor_forces(np.array([50.0, 20.0]), torques)  # 12.5 N a rotor: no fit
+    cut = mixer.yaw_gives_way(over)
+    assert c * (cut[0] - cut[1] + cut[2] - cut[3]) == pytest.approx(0.0, abs=1e-12)

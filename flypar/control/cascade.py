@@ -199,6 +199,10 @@ class ControllerSettings:
     """Control period (s)."""
     interaction: InteractionSettings = field(default_factory=InteractionSettings)
     """Force/position control in contact."""
+    yaw_gives_way: bool = False
+    """When a drone's four rotor forces do not fit the limits, its yaw moment gives way
+    first (:meth:`Mixer.yaw_gives_way`): the drone keeps its thrust and its roll and pitch
+    torques, as autopilots' mixers do. Off: each rotor is clipped (the paper's)."""
     lateral_disturbance: bool = False
     """Cancel the estimated out-of-plane disturbance in the lateral loop too: the CoM's
     unexplained x acceleration ``(M b)_x / m_t``, the CoM aimed where the tool stays at
@@ -547,6 +551,8 @@ class CascadeController:
         rotor_forces = self.mixer.rotor_forces(f, tau)
         if self.rotor_lag is not None:  # lead the lag: the rotors reach the needed forces
             rotor_forces = self.rotor_lag.command(rotor_forces, self.mixer)
+        if self.settings.yaw_gives_way:
+            rotor_forces = self.mixer.yaw_gives_way(rotor_forces)
         if keep_torques:
             rotor_forces = self.mixer.keep_torques(rotor_forces)
         self._tool_force = F

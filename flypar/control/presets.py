@@ -21,7 +21,8 @@ def out_of_plane_settings(
     (``lateral_disturbance``), the attitude's feedforward comes from the models
     (``attitude_feedforward="reference"``, which lets the lateral loop run at
     :data:`OUT_OF_PLANE_LATERAL` under the pitch loop's 7 rad/s), and the estimator's
-    disturbance rates on x, ψ and θ are raised to :data:`OUT_OF_PLANE_RATE` (from 0.003).
+    disturbance rates on x, ψ and θ are raised to :data:`OUT_OF_PLANE_RATE` (from 0.003);
+    a drone short of yaw moment gives up yaw first (``yaw_gives_way``), not its roll.
     docs/robustness.md ("Out of the plane") measures it: a 0.5 N x force at the tool to
     2.2 mm RMS instead of 27 mm, the nominal square at 0.39 mm.
 
@@ -46,6 +47,7 @@ def out_of_plane_settings(
         perturbation_compensation=perturbation_compensation,
         attitude_feedforward="reference",
         lateral_disturbance=True,
+        yaw_gives_way=True,
     )
     return {
         "controller": controller,

@@ -161,6 +161,7 @@ NB_MODULE(_kernel, m) {
       .def_rw("perturbation_compensation", &ControllerConfig::perturbation_compensation)
       .def_rw("keep_torques", &ControllerConfig::keep_torques)
       .def_rw("lateral_disturbance", &ControllerConfig::lateral_disturbance)
+      .def_rw("yaw_gives_way", &ControllerConfig::yaw_gives_way)
       .def_rw("dt", &ControllerConfig::dt)
       .def_rw("sections", &ControllerConfig::sections)
       .def_rw("reference_feedforward", &ControllerConfig::reference_feedforward)

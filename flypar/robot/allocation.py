@@ -80,6 +80,36 @@ class Mixer:
                 f += low - bottom
         return shifted
 
+    def yaw_gives_way(self, rotor_forces: np.ndarray) -> np.ndarray:
+        """The rotor forces (8,) with each drone's yaw moment scaled down, as little as
+        possible, until its four fit the limits; thrust and roll and pitch torques kept.
+
+        A drone's forces are ``g + y`` with ``g`` those of its thrust, τx and τy and ``y``
+        those of its τz (±τz/(4c) on the rotors that spin each way); the largest
+        ``s`` in [0, 1] with ``g + s y`` within the limits is kept. When ``g`` alone does
+        not fit, the yaw gets nothing (``s = 0``) and the clipping cuts the rest.
+        """
+        low, high = self.limits
+        out = np.array(rotor_forces, dtype=float)
+        yaw_column = self.inverse[:, 3]
+        for drone in (slice(0, 4), slice(4, 8)):
+            f = out[drone]
+            if f.min() >= low and f.max() <= high:
+                continue  # it fits: unchanged
+            yaw = yaw_column * (self.matrix[3] @ f)  # the τz part of the four forces
+            g = f - yaw
+            scale = 0.0
+            if g.min() >= low and g.max() <= high:
+                scale = 1.0
+                for g_k, y_k in zip(g, yaw, strict=True):
+                    if y_k > 0.0:
+                        scale = min(scale, (high - g_k) / y_k)
+                    elif y_k < 0.0:
+                        scale = min(scale, (low - g_k) / y_k)
+            # on the limit, not a rounding beyond it
+            out[drone] = np.clip(g + scale * yaw, low, high) if scale > 0.0 else g
+        return out
+
     def clip(self, rotor_forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(applied, excess) (8,) each: the forces clipped to the limits, and what was cut."""
         applied = np.clip(rotor_forces, *self.limits)

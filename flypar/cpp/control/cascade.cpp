@@ -77,6 +77,7 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
   // allocation, and the model's prediction for the state estimator
   Vec8 rotor = config_.mixer.rotor_forces(f, tau);
   if (config_.rotor_lag) rotor = lag_.command(rotor, config_);  // lead the lag
+  if (config_.yaw_gives_way) rotor = config_.mixer.yaw_gives_way(rotor);
   if (config_.keep_torques) rotor = config_.mixer.keep_torques(rotor);
   has_tool_force_ = tool_force != nullptr;
   if (has_tool_force_) tool_force_ = *tool_force;

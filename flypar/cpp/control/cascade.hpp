@@ -19,6 +19,7 @@ struct ControllerConfig {
   bool perturbation_compensation = true;
   bool keep_torques = false;
   bool lateral_disturbance = false;  // b in the lateral loop too
+  bool yaw_gives_way = false;        // Mixer.yaw_gives_way on the command
   double dt = 1e-3;
   Eigen::MatrixXd sections;  // the derivative filters' Butterworth sections (n, 5)
   // attitude_feedforward == "reference": the reference's rolls, filtered by these sections

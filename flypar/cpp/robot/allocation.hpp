@@ -43,6 +43,27 @@ struct Mixer {
     }
     return shifted;
   }
+  // Mixer.yaw_gives_way: each drone's yaw moment scaled down until its four fit the limits.
+  Vec8 yaw_gives_way(const Vec8& forces) const {
+    Vec8 out = forces;
+    for (int d = 0; d < 2; ++d) {
+      const Vec4 f = out.segment<4>(4 * d);
+      if (f.minCoeff() >= low && f.maxCoeff() <= high) continue;  // it fits: unchanged
+      const Vec4 yaw = inverse.col(3) * matrix.row(3).dot(f);  // the τz part of the four
+      const Vec4 g = f - yaw;
+      double scale = 0.0;
+      if (g.minCoeff() >= low && g.maxCoeff() <= high) {
+        scale = 1.0;
+        for (int k = 0; k < 4; ++k) {
+          if (yaw[k] > 0.0) scale = std::min(scale, (high - g[k]) / yaw[k]);
+          else if (yaw[k] < 0.0) scale = std::min(scale, (low - g[k]) / yaw[k]);
+        }
+      }
+      // on the limit, not a rounding beyond it
+      out.segment<4>(4 * d) = scale > 0.0 ? Vec4((g + scale * yaw).cwiseMax(low).cwiseMin(high)) : g;
+    }
+    return out;
+  }
   // Mixer.clip: the forces clipped to the limits.
   Vec8 clip(const Vec8& f) const { return f.cwiseMax(low).cwiseMin(high); }
 };
