@@ -105,7 +105,7 @@ def lab_days(n: int, **options) -> np.ndarray:
 
 
 def test_twenty_lab_days():
-    """The default controller: 18/20, 7.3 mm on average; out of the plane as above: 20/20,
+    """The default controller: 18/20, 7.1 mm on average; out of the plane as above: 20/20,
     4.0 mm (the target of 3 mm is not reached: the drift under x wind)."""
     paper = lab_days(20)
     assert np.isnan(paper).sum() == 2 and np.nanmean(paper) > 6.0
@@ -139,6 +139,9 @@ def test_the_cli_flies_out_of_the_plane(tmp_path, capsys):
     )  # fmt: skip
     assert status == 0
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["controller_differs"]["lateral_disturbance"] is True
+    assert summary["controller_differs"]["gains.lateral"] == 4.0
+    assert "controller: " in capsys.readouterr().out
     reference = flypar.simulate("square", disturbances=X_STEP, **OUT_OF_PLANE)
     rms = reference.summary["effector_error_mm"]["rms"]
     assert summary["effector_error_mm"]["rms"] == pytest.approx(rms, rel=1e-12)

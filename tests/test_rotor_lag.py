@@ -93,7 +93,7 @@ def test_no_lag_is_the_paper_controller():
 
 
 # -- bad input --------------------------------------------------------------------------
-@pytest.mark.parametrize("value", [-0.01, float("nan"), float("inf"), "0.02"])
+@pytest.mark.parametrize("value", [-0.01, float("nan"), float("inf"), "0.02", 30.0, 0.6])
 def test_a_bad_time_constant_is_named(value):
     with pytest.raises(ParameterError, match="rotor_time_constant"):
         RobotParams(rotor_time_constant=value)
@@ -123,10 +123,12 @@ def test_the_cli_refuses_a_bad_lag_with_its_usage(flag, value, capsys, tmp_path)
 def test_the_square_with_lagging_rotors(model, plant, target_mm):
     rms = square_rms(params=lagging(model), plant_params=lagging(plant))
     assert rms <= target_mm
-    # the paper's controller, not told, diverges at these lags
+    # the paper's controller, not told, diverges at these lags, and says how to tell it
     if plant >= 0.03:
-        with pytest.raises(flypar.DivergenceError):
+        with pytest.raises(flypar.DivergenceError, match=f"--rotor-lag {plant:g}") as info:
             flypar.simulate("square", plant_params=lagging(plant), duration=8.0)
+        cause = info.value.result.summary["diverged"]["cause"]
+        assert cause["untold_lag_s"] == [0.0, plant]
 
 
 def test_the_python_engine_flies_the_50ms_square_as_the_kernel():

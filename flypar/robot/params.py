@@ -83,6 +83,10 @@ def _hector_inertia() -> tuple[tuple[float, float, float], ...]:
     return hector_inertia()[1]
 
 
+#: Largest rotor time constant (s) taken: beyond it, a value in milliseconds, most likely.
+ROTOR_TIME_CONSTANT_MAX = 0.5
+
+
 @dataclass(frozen=True)
 class RobotParams(TomlSettings):
     """Physical parameters of the flying parallel robot (SI units).
@@ -173,6 +177,13 @@ class RobotParams(TomlSettings):
         if self.rotor_time_constant < 0.0:
             raise ParameterError(
                 "rotor_time_constant", self.rotor_time_constant, "must be >= 0 s (0: no lag)"
+            )
+        if self.rotor_time_constant > ROTOR_TIME_CONSTANT_MAX:
+            raise ParameterError(
+                "rotor_time_constant",
+                self.rotor_time_constant,
+                f"a rotor lags tens of milliseconds, at most {ROTOR_TIME_CONSTANT_MAX:g} s "
+                "here: give it in seconds (e.g. 0.03 for 30 ms)",
             )
         if self.rotor_force_min < 0.0:
             raise ParameterError("rotor_force_min", self.rotor_force_min, "must be >= 0 N")

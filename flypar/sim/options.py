@@ -61,6 +61,9 @@ class SimulationOptions:
     """The simulator of the robot: flypar's Pinocchio plant, or MuJoCo (:data:`PLANTS`)."""
     engine: str = "compiled"
     """Who computed the loop: the compiled engine or the Python reference (:mod:`flypar.engine`)."""
+    controller_differs: dict = field(default_factory=dict)
+    """The controller's and the estimator's settings that differ from the defaults, by
+    name (``gains.lateral``, ``estimator.disturbance_noise``, ...), as the summary keeps them."""
 
 
 def check_seconds(name: str, value: float) -> float:

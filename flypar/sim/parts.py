@@ -23,13 +23,13 @@ plugs in where flypar's stands: a controller (``Vehicle(controller=...)``,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 
-from ..control.cascade import CascadeController, ControllerSettings
+from ..control.cascade import CascadeController, ControllerSettings, Gains
 from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
@@ -414,6 +414,7 @@ class Run:
             force_sensor=s.force_sensor,
             plant=self.world.plant,
             engine=self.engine,
+            controller_differs=settings_differences(settings, estimator),
         )
 
     def _check(self, robot, plant_robot, trajectory, push_task, options, start_q9) -> None:
@@ -481,6 +482,31 @@ class Run:
         )
         kind = CompiledLoop if in_kernel else SimulationLoop
         return kind(options, robot, different, plant, parts, trajectory, push_task, new_log(n), n)
+
+
+def settings_differences(settings: ControllerSettings | None, estimator: EstimatorSettings) -> dict:
+    """The controller's and the estimator's settings that differ from the defaults, by name
+    (``perturbation_compensation`` and the disturbance estimation's switch are the summary's
+    own keys; the interaction's settings, the push's)."""
+    differs = {}
+    if settings is not None:
+        default = ControllerSettings()
+        for f in fields(ControllerSettings):
+            value, base = getattr(settings, f.name), getattr(default, f.name)
+            if f.name == "gains":
+                differs |= {
+                    f"gains.{g.name}": getattr(value, g.name)
+                    for g in fields(Gains)
+                    if getattr(value, g.name) != getattr(base, g.name)
+                }
+            elif f.name not in ("perturbation_compensation", "interaction") and value != base:
+                differs[f.name] = value
+    default = EstimatorSettings()
+    for f in fields(EstimatorSettings):
+        value = getattr(estimator, f.name)
+        if f.name != "disturbance_estimation" and value != getattr(default, f.name):
+            differs[f"estimator.{f.name}"] = list(value) if isinstance(value, tuple) else value
+    return differs
 
 
 __all__ = ["Follow", "Push", "Run", "Square", "Stabilise", "Task", "Vehicle", "World"]

@@ -126,13 +126,25 @@ def failure_cause(result: Result, reason: str) -> dict:
     entered it, or ``"tracking"``. Each has the smallest singularity margin
     |sin q21| of the run (``margin``, at ``margin_time_s``) and a ``message`` that
     says it in a sentence; when a drone was asked for more yaw moment than its rotors had
-    (:func:`yaw_authority`), also ``yaw_authority``, and the message says so.
+    (:func:`yaw_authority`), also ``yaw_authority``, and the message says so; when the
+    plant's rotors lag more than the controller's model says, ``untold_lag_s`` ([model,
+    plant], s), and the message says how to tell it.
     """
     cause = _failure_cause(result, reason)
     yaw = yaw_authority(result)
     if yaw["ticks"]:
         cause["yaw_authority"] = yaw
         cause["message"] += f"; {_yaw_sentence(yaw)}"
+    plant = result.plant_params
+    model_lag = result.params.rotor_time_constant
+    if plant is not None and plant.rotor_time_constant > model_lag:
+        lag = plant.rotor_time_constant
+        cause["untold_lag_s"] = [model_lag, lag]
+        cause["message"] += (
+            f"; the plant's rotors lag {1e3 * lag:g} ms and the controller's model "
+            f"{1e3 * model_lag:g} ms: tell it (params=RobotParams(rotor_time_constant={lag:g}), "
+            f"--rotor-lag {lag:g}; docs/control.md, \"Rotors that lag\")"
+        )
     return cause
 
 
@@ -196,6 +208,7 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
         "encoder_counts": o.encoder_counts,
         "perturbation_compensation": o.perturbation_compensation,
         "disturbance_observer": o.disturbance_observer,
+        "controller_differs": dict(o.controller_differs),
         "disturbances": o.disturbances.differences(),
         "plant_differs": (
             {}
@@ -317,6 +330,9 @@ def summary_table(summary: dict) -> str:
         lines.append(f"disturbances: {changes}")
     if summary.get("disturbance_observer") is False:
         lines.append("disturbance estimation off (the paper's controller)")
+    if summary.get("controller_differs"):
+        changes = ", ".join(f"{k} = {v}" for k, v in summary["controller_differs"].items())
+        lines.append(f"controller: {changes}")
     lines.append(f"{'':24s}{'final':>10s}{'RMS':>10s}{'max':>10s}")
     for key, label in (
         ("effector_error_mm", "effector position (mm)"),
