@@ -207,8 +207,7 @@ def _add_disturbance_flags(parser: argparse.ArgumentParser, drawn: bool = False)
         metavar="S",
         help="make the tool force a sinusoid of this period (s)",
     )
-    if not drawn:
-        _add_air_flags(group)
+    _add_air_flags(group)
     group.add_argument(
         "--wind-axes",
         default="yz",
@@ -738,15 +737,20 @@ def _sweep_conditions(args: argparse.Namespace):
 
 
 def _sweep_disturbances(args: argparse.Namespace):
-    """The sweep's fixed disturbances: the tool force (the wind and delay are drawn; the
-    axes, with no wind here, are checked)."""
+    """The sweep's fixed disturbances: the tool force and the moving air (the wind and delay
+    are drawn; the axes, with no wind here, are checked)."""
     from .world.disturbances import Disturbances
 
+    gusts = args.gusts or (0.0, Disturbances.turbulence_altitude)
     return Disturbances(
         tool_force=args.tool_force or (0.0, 0.0, 0.0),
         tool_force_start=args.tool_force_start,
         tool_force_period=args.tool_force_period,
         wind_axes=args.wind_axes,
+        mean_wind=args.mean_wind or (0.0, 0.0, 0.0),
+        gust_intensity=gusts[0],
+        turbulence_altitude=gusts[1],
+        drag_area=Disturbances.drag_area if args.drag_area is None else args.drag_area,
     )
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import flypar
-from flypar import Disturbances, RobotParams
+from flypar import ControllerSettings, Disturbances, RobotParams
 from flypar.cli import main
 from flypar.studies.robustness import recovery_time
 from flypar.studies.sweep import Conditions, mismatched_params
@@ -127,6 +127,9 @@ def test_the_settings_are_what_they_say():
     )
     own = flypar.Gains(lateral=3.0, roll=17.0)
     assert flypar.out_of_plane_settings(own)["controller"].gains == own
+    mine = ControllerSettings(keep_torques=True, gains=own)
+    combined = flypar.out_of_plane_settings(controller=mine)["controller"]
+    assert combined.keep_torques and combined.gains == own and combined.yaw_gives_way
 
 
 def test_the_cli_flies_out_of_the_plane(tmp_path, capsys):

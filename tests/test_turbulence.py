@@ -302,3 +302,22 @@ def test_bad_cli_values_exit_2_with_the_usage(flag, tmp_path, capsys):
     assert caught.value.code == 2
     assert "usage:" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+def test_a_sweep_blows_the_same_air_on_every_run(tmp_path, capsys):
+    """``flypar sweep --mean-wind --gusts``: every run's disturbances carry them, and the
+    sweep's options keep them (so that ``--resume`` checks them)."""
+    import json
+
+    from flypar.cli import main
+
+    out = tmp_path / "sweep"
+    status = main(
+        ["sweep", "--seeds", "2", "--duration", "3.2", "--workers", "1", "--mean-wind",
+         "3,0,0", "--gusts", "0.5", "--out", str(out)]
+    )  # fmt: skip
+    assert status == 0
+    config = json.loads((out / "sweep.json").read_text())
+    assert config["disturbances"]["mean_wind"] == [3.0, 0.0, 0.0]
+    assert config["disturbances"]["gust_intensity"] == 0.5
+    capsys.readouterr()

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ..robot.model import PSI, THETA, X
 from .cascade import ControllerSettings, Gains
-from .estimator import DISTURBANCE_NOISE, EstimatorSettings
+from .estimator import EstimatorSettings
 
 #: The estimator's disturbance rate (m/s³, rad/s³) on x, ψ and θ out of the plane.
 OUT_OF_PLANE_RATE = 0.1
@@ -13,7 +15,10 @@ OUT_OF_PLANE_LATERAL = 4.0
 
 
 def out_of_plane_settings(
-    gains: Gains | None = None, perturbation_compensation: bool = True
+    gains: Gains | None = None,
+    perturbation_compensation: bool = True,
+    controller: ControllerSettings | None = None,
+    estimator: EstimatorSettings | None = None,
 ) -> dict:
     """``controller`` and ``estimator`` settings that cancel forces out of the robot's plane.
 
@@ -31,7 +36,10 @@ def out_of_plane_settings(
     gains : Gains, optional
         The loops' gains (default: the paper's, the lateral loop at 4 rad/s).
     perturbation_compensation : bool
-        Eq. (29) on or off.
+        Eq. (29) on or off (without ``controller``).
+    controller, estimator : optional
+        Settings of one's own to start from: the out-of-plane fields are set on them (the
+        controller's gains are kept unless ``gains`` is given).
 
     Returns
     -------
@@ -39,17 +47,18 @@ def out_of_plane_settings(
         ``{"controller": ControllerSettings, "estimator": EstimatorSettings}``, to pass
         as :func:`flypar.simulate`'s keywords: ``simulate("square", **out_of_plane_settings())``.
     """
-    rates = list(DISTURBANCE_NOISE)
+    base = EstimatorSettings() if estimator is None else estimator
+    rates = list(base.disturbance_noise)
     for k in (X, PSI, THETA):
-        rates[k] = OUT_OF_PLANE_RATE
-    controller = ControllerSettings(
-        gains=Gains(lateral=OUT_OF_PLANE_LATERAL) if gains is None else gains,
-        perturbation_compensation=perturbation_compensation,
+        rates[k] = max(rates[k], OUT_OF_PLANE_RATE)
+    if controller is None:
+        controller = ControllerSettings(perturbation_compensation=perturbation_compensation)
+        gains = Gains(lateral=OUT_OF_PLANE_LATERAL) if gains is None else gains
+    controller = replace(
+        controller,
+        gains=controller.gains if gains is None else gains,
         attitude_feedforward="reference",
         lateral_disturbance=True,
         yaw_gives_way=True,
     )
-    return {
-        "controller": controller,
-        "estimator": EstimatorSettings(disturbance_noise=tuple(rates)),
-    }
+    return {"controller": controller, "estimator": replace(base, disturbance_noise=tuple(rates))}

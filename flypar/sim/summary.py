@@ -143,7 +143,7 @@ def failure_cause(result: Result, reason: str) -> dict:
         cause["message"] += (
             f"; the plant's rotors lag {1e3 * lag:g} ms and the controller's model "
             f"{1e3 * model_lag:g} ms: tell it (params=RobotParams(rotor_time_constant={lag:g}), "
-            f"--rotor-lag {lag:g}; docs/control.md, \"Rotors that lag\")"
+            f'--rotor-lag {lag:g}; docs/control.md, "Rotors that lag")'
         )
     return cause
 
