@@ -400,8 +400,15 @@ def result_figures(
     elif _moves(result):
         makers |= {"fig7_path": figure_path, "fig8_error_vs_rate": figure_error_vs_rate}
     paths = {}
+    diverged = (result.summary or {}).get("diverged")
     for name, make in makers.items():
         fig = make(result)
+        if diverged:  # a partial run says so on every figure
+            fig.suptitle(
+                f"the run diverged at t = {diverged['time_s']:.3f} s: the log up to it",
+                color="tab:red",
+                fontsize=10,
+            )
         for k, fmt in enumerate(formats):
             path = out / f"{name}.{fmt}"
             fig.savefig(path, dpi=dpi)
