@@ -281,20 +281,30 @@ def _disturbances(args: argparse.Namespace):
     from .world.disturbances import Disturbances
 
     wind = args.wind or (0.0, 0.5)
-    gusts = args.gusts or (0.0, Disturbances.turbulence_altitude)
     return Disturbances(
-        tool_force=args.tool_force or (0.0, 0.0, 0.0),
-        tool_force_start=args.tool_force_start,
-        tool_force_period=args.tool_force_period,
+        **_tool_and_air(args),
         wind_std=wind[0],
         wind_correlation_time=wind[1],
-        wind_axes=args.wind_axes,
         measurement_delay=args.delay,
-        mean_wind=args.mean_wind or (0.0, 0.0, 0.0),
-        gust_intensity=gusts[0],
-        turbulence_altitude=gusts[1],
-        drag_area=Disturbances.drag_area if args.drag_area is None else args.drag_area,
     )
+
+
+def _tool_and_air(args: argparse.Namespace) -> dict:
+    """The fields of :class:`Disturbances` the run commands and the sweep share: the tool
+    force, the moving air and the wind's axes."""
+    from .world.disturbances import Disturbances
+
+    gusts = args.gusts or (0.0, Disturbances.turbulence_altitude)
+    return {
+        "tool_force": args.tool_force or (0.0, 0.0, 0.0),
+        "tool_force_start": args.tool_force_start,
+        "tool_force_period": args.tool_force_period,
+        "wind_axes": args.wind_axes,
+        "mean_wind": args.mean_wind or (0.0, 0.0, 0.0),
+        "gust_intensity": gusts[0],
+        "turbulence_altitude": gusts[1],
+        "drag_area": Disturbances.drag_area if args.drag_area is None else args.drag_area,
+    }
 
 
 def _plant_params(args: argparse.Namespace):
@@ -741,17 +751,7 @@ def _sweep_disturbances(args: argparse.Namespace):
     are drawn; the axes, with no wind here, are checked)."""
     from .world.disturbances import Disturbances
 
-    gusts = args.gusts or (0.0, Disturbances.turbulence_altitude)
-    return Disturbances(
-        tool_force=args.tool_force or (0.0, 0.0, 0.0),
-        tool_force_start=args.tool_force_start,
-        tool_force_period=args.tool_force_period,
-        wind_axes=args.wind_axes,
-        mean_wind=args.mean_wind or (0.0, 0.0, 0.0),
-        gust_intensity=gusts[0],
-        turbulence_altitude=gusts[1],
-        drag_area=Disturbances.drag_area if args.drag_area is None else args.drag_area,
-    )
+    return Disturbances(**_tool_and_air(args))
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

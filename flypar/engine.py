@@ -389,8 +389,8 @@ class CompiledPlant(PaperState):
             kernel_walls(self.environment),
         )
         self.rotor_lag = None
-        if robot.params.rotor_time_constant > 0:
-            lag = RotorLag(robot.params.rotor_time_constant, dt)
+        lag = RotorLag.of(robot.params.rotor_time_constant, dt)
+        if lag is not None:
             self.kernel.set_rotor_lag(lag.decay, lag.mean_weight)
             self.rotor_lag = _LagState(self, lag.time_constant)
         self.saturations: list[Saturation] = []

@@ -58,6 +58,7 @@ from ..robot.dynamics import passive_chain_terms, tick_terms, total_mass
 from ..robot.model import PHI1, PHI2, Q_A, Q_P
 from ..robot.robot import Robot
 from ..validation import as_vector, check_non_negative, check_positive
+from ..world.disturbances import RotorLag
 from .filters import FilteredDerivative
 
 
@@ -368,11 +369,11 @@ class CascadeController:
                 terms, q9, v9, u_p[:2], b, F_known, contact
             )
             f_u, f, u_phi = self.chain_forces(terms, q9, u_p, b, F_inv)
-        u_theta = self.lateral_loop(terms, q9, f, b if self.settings.lateral_disturbance else None)
+        b_lateral = b if self.settings.lateral_disturbance else None
+        u_theta = self.lateral_loop(terms, q9, f, b_lateral)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = self.attitude_filters(q_a_d, q9, v9, q_p_d, qd_p_d, qdd_p_d)
         if self._reference_derivative is not None:  # the pitch's, from the lateral loop's model
-            b_lateral = b if self.settings.lateral_disturbance else None
             qd_a_d[1], qdd_a_d[1] = self.pitch_derivatives(terms, q9, v9, f, b_lateral)
         u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b, F_inv)
         rotor_forces, predicted = self.allocate(terms, f, tau, F_known, self.settings.keep_torques)
@@ -586,9 +587,9 @@ class RotorLagModel:
     """
 
     def __init__(self, time_constant: float, response_time: float, dt: float) -> None:
-        self.time_constant = float(time_constant)
-        self.decay = np.exp(-dt / time_constant)
-        self.mean_weight = time_constant / dt * (1.0 - self.decay)
+        exact = RotorLag(time_constant, dt)  # the plant's lag: the same exact solution
+        self.time_constant = exact.time_constant
+        self.decay, self.mean_weight = exact.decay, exact.mean_weight
         response = np.exp(-dt / response_time) if response_time > 0.0 else 0.0
         self.lead = max(1.0, (1.0 - response) / (1.0 - self.decay))
         """k, the lead's gain (1: no lead)."""

@@ -174,6 +174,11 @@ class RotorLag:
         self.forces: np.ndarray | None = None
         """(8,) the rotor forces now (N); ``None`` until the first command."""
 
+    @classmethod
+    def of(cls, time_constant: float, dt: float) -> RotorLag | None:
+        """The lag of rotors of ``time_constant`` (s), or None when they do not lag (0)."""
+        return cls(time_constant, dt) if time_constant > 0.0 else None
+
     def reset(self, forces: ArrayLike | None = None) -> None:
         """Start at ``forces`` (8,), or at the first command when ``None``."""
         self.forces = None if forces is None else np.array(forces, dtype=float)

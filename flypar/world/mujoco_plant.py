@@ -59,8 +59,7 @@ class MujocoPlant(PaperState):
         self.model.opt.timestep = self.dt / self.substeps
         self.data = mujoco.MjData(self.model)
         self.environment = check_walls(environment)
-        lag = robot.params.rotor_time_constant
-        self.rotor_lag = RotorLag(lag, dt) if lag > 0 else None
+        self.rotor_lag = RotorLag.of(robot.params.rotor_time_constant, dt)
         self._mixer = Mixer(robot.params)
         body = self.model.body
         self._bodies = [body("tool").id, body("drone1").id, body("drone2").id]

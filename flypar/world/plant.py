@@ -134,8 +134,7 @@ class Plant(PaperState):
     ) -> None:
         self.settings = PlantSettings(dt, substeps, scheme)
         self.environment = check_walls(environment)
-        lag = robot.params.rotor_time_constant
-        self.rotor_lag = RotorLag(lag, dt) if lag > 0 else None
+        self.rotor_lag = RotorLag.of(robot.params.rotor_time_constant, dt)
         self.robot = robot
         self.model = robot.model
         self.data = robot.data
