@@ -10,6 +10,7 @@ a 6D loop constraint; the paper's nine coordinates map onto Pinocchio's state.
 15
 """
 
+from .control.autopilot import Autopilot, AutopilotSettings, Setpoint
 from .control.cascade import (
     CascadeController,
     ContactReference,
@@ -19,6 +20,7 @@ from .control.cascade import (
 )
 from .control.estimator import EstimatorSettings
 from .control.interaction import PushPlan, push_wall
+from .control.offboard import Offboard
 from .control.presets import out_of_plane_settings
 from .control.trajectory import Trajectory, hold, square
 from .engine import CompiledController, CompiledEstimator, CompiledPlant
@@ -73,6 +75,10 @@ __all__ = [
     "Vehicle",
     "World",
     "COORDINATES",
+    "Autopilot",
+    "AutopilotSettings",
+    "Offboard",
+    "Setpoint",
     "CascadeController",
     "CompiledController",
     "CompiledEstimator",

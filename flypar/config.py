@@ -97,7 +97,11 @@ def to_toml(obj: object, title: str, comments: bool = False) -> str:
     for f in dataclasses.fields(obj):
         if f.name in docs:
             lines.append(f"# {docs[f.name]}")
-        lines.append(f"{f.name} = {_toml_value(getattr(obj, f.name))}")
+        value = getattr(obj, f.name)
+        if value is None:  # TOML has no None: the key is left out, and the default (None) kept
+            lines.append(f"# {f.name} = (unset: None)")
+        else:
+            lines.append(f"{f.name} = {_toml_value(value)}")
     return "\n".join(lines) + "\n"
 
 

@@ -150,7 +150,7 @@ def controller_config(robot: Robot, settings: ControllerSettings, mixer: Mixer |
     config.kp_p, config.kd_p = pd_gains(s.gains.chain, s.gains.damping)
     config.kp_x, config.kd_x = pd_gains(s.gains.lateral, s.gains.damping)
     lag = RotorLagModel.of(robot.params.rotor_time_constant, s)
-    config.kp_a, config.kd_a = s.gains.attitude(1.0 if lag is None else lag.lead)
+    config.kp_a, config.kd_a = s.gains.attitude(1.0 if lag is None else lag.lead, s.dt)
     config.total_mass = total_mass(robot)
     config.drone_mass = robot.params.drone_mass
     config.offsets = np.array(robot.params.offsets)
@@ -253,6 +253,67 @@ class CompiledController:
     def terms(self):
         """The last tick's model terms (a copy): M_t, c_t, c, J_f, J_tau, M_inv_a, A_tau, ..."""
         return self.kernel.terms
+
+
+class CompiledAutopilot:
+    """:class:`~flypar.control.autopilot.Autopilot` in the kernel: the same :meth:`step`.
+
+    Parameters are the reference's: ``settings``, the drone's ``params`` (its mixer), the
+    tuned ``inertia`` (3,) (kg·m²) and the control period ``dt`` (s).
+    """
+
+    def __init__(self, settings, params, inertia, dt: float) -> None:
+        from .control.autopilot import Autopilot
+        from .control.filters import butterworth_sections
+
+        reference = Autopilot(settings, params, inertia, dt)  # checks the rates, and the rest
+        s = self.settings = settings
+        config = kernel().AutopilotConfig()
+        config.attitude_ticks, config.rate_ticks = reference.attitude_ticks, reference.rate_ticks
+        config.rate_dt = reference.rate_dt
+        config.k_att, config.k_p = reference._k_att, np.array(s.rate_p)
+        config.k_i, config.k_d = np.array(s.rate_i), np.array(s.rate_d)
+        config.integrator_limit, config.max_rates = (
+            np.array(s.integrator_limit),
+            np.array(s.max_rates),
+        )
+        config.inertia = reference.inertia
+        config.yaw_weight = reference._yaw_weight
+        config.yaw_torque_limit = s.yaw_torque_limit
+        config.gyro_sections = butterworth_sections(2, s.gyro_cutoff_hz, s.rate_loop_rate)
+        config.d_sections = butterworth_sections(2, s.d_cutoff_hz, s.rate_loop_rate)
+        config.mixer = _mixer(reference.mixer)
+        self.mixer = reference.mixer
+        self.attitude_ticks, self.rate_ticks = reference.attitude_ticks, reference.rate_ticks
+        self.kernel = kernel().Autopilot(config)
+
+    def reset(self) -> None:
+        """Back to the state before the first tick."""
+        self.kernel.reset()
+
+    @property
+    def k(self) -> int:
+        """The control periods stepped since the last reset."""
+        return self.kernel.k
+
+    def step(self, attitude: ArrayLike, gyro: ArrayLike, setpoint) -> np.ndarray:
+        """One control period, as :meth:`flypar.control.autopilot.Autopilot.step`."""
+        from .control.autopilot import SETPOINT_LEVELS
+
+        return self.kernel.step(
+            np.asarray(attitude, dtype=float),
+            np.asarray(gyro, dtype=float),
+            SETPOINT_LEVELS.index(setpoint.level),
+            np.asarray(setpoint.attitude, dtype=float),
+            np.asarray(setpoint.body_rates, dtype=float),
+            float(setpoint.thrust),
+            np.asarray(setpoint.torque, dtype=float),
+        )
+
+    def __getattr__(self, name: str):  # rate_setpoint, integral, rates, torque, rotor_forces
+        if name in ("rate_setpoint", "integral", "rates", "torque", "rotor_forces"):
+            return getattr(self.kernel, name)
+        raise AttributeError(name)
 
 
 #: Where each field of ControlOutput sits in the kernel's output array.

@@ -97,20 +97,27 @@ class Gains(TomlSettings):
                 raise ParameterError(name, value, "gain must be a positive number")
             object.__setattr__(self, name, float(value))
 
-    def attitude(self, lead: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    def attitude(self, lead: float = 1.0, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
         """(K_pa, K_da) diagonals (4,) for q_a = [ψ, θ, φ1, φ2].
 
         ``lead`` is the gain k ≥ 1 by which the command leads lagging rotors
         (:class:`RotorLagModel`; 1: rotors that do not lag): it multiplies the roll loop's
         measurement noise in the rotor commands, and the rolls' ωn becomes
         ``roll / k^(1/3)`` so that those commands keep off the rotor limits
-        (docs/control.md, "Rotors that lag").
+        (docs/control.md, "Rotors that lag"). ``dt`` is the control period (s): a roll
+        loop sampled that slowly keeps ``ωn dt ≤`` :data:`SAMPLED_ROLL_LIMIT` (at 1 kHz
+        the bound is 250 rad/s and nothing changes; at 50 Hz it is 12.5 rad/s).
         """
         kp_yp, kd_yp = pd_gains(self.yaw_pitch, self.damping)
-        kp_r, kd_r = pd_gains(self.roll / lead ** (1.0 / 3.0), self.damping)
+        roll = min(self.roll / lead ** (1.0 / 3.0), SAMPLED_ROLL_LIMIT / dt)
+        kp_r, kd_r = pd_gains(roll, self.damping)
         return np.array([kp_yp, kp_yp, kp_r, kp_r]), np.array([kd_yp, kd_yp, kd_r, kd_r])
 
 
+#: Largest ωn dt (–) of the rolls' sampled PD: beyond it the loop's sample-and-hold and its
+#: one period of delay cost the square more than the lower gain (measured at 50 Hz, with
+#: rotors of 30 ms: docs/autopilot.md, "The outer rate").
+SAMPLED_ROLL_LIMIT = 0.25
 #: Where the attitude loop's feedforward comes from (ControllerSettings.attitude_feedforward).
 ATTITUDE_FEEDFORWARDS = ("measured", "reference")
 #: Force/position control modes of the chain loop in contact.
@@ -298,7 +305,7 @@ class CascadeController:
         self.rotor_lag = RotorLagModel.of(robot.params.rotor_time_constant, s)
         """The model's rotor lag (``None`` for the paper's instantaneous rotors)."""
         self._kp_a, self._kd_a = s.gains.attitude(
-            1.0 if self.rotor_lag is None else self.rotor_lag.lead
+            1.0 if self.rotor_lag is None else self.rotor_lag.lead, s.dt
         )
         self._total_mass = total_mass(robot)
         self._drone_mass = robot.params.drone_mass

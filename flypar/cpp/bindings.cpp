@@ -14,6 +14,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "control/autopilot.hpp"
 #include "sim/loop.hpp"
 #include "timing.hpp"
 
@@ -146,6 +147,47 @@ NB_MODULE(_kernel, m) {
       .def_rw("inverse", &Mixer::inverse)
       .def_rw("low", &Mixer::low)
       .def_rw("high", &Mixer::high);
+
+  nb::class_<AutopilotConfig>(m, "AutopilotConfig")
+      .def(nb::init<>())
+      .def_rw("attitude_ticks", &AutopilotConfig::attitude_ticks)
+      .def_rw("rate_ticks", &AutopilotConfig::rate_ticks)
+      .def_rw("rate_dt", &AutopilotConfig::rate_dt)
+      .def_rw("k_att", &AutopilotConfig::k_att)
+      .def_rw("k_p", &AutopilotConfig::k_p)
+      .def_rw("k_i", &AutopilotConfig::k_i)
+      .def_rw("k_d", &AutopilotConfig::k_d)
+      .def_rw("integrator_limit", &AutopilotConfig::integrator_limit)
+      .def_rw("max_rates", &AutopilotConfig::max_rates)
+      .def_rw("inertia", &AutopilotConfig::inertia)
+      .def_rw("yaw_weight", &AutopilotConfig::yaw_weight)
+      .def_rw("yaw_torque_limit", &AutopilotConfig::yaw_torque_limit)
+      .def_rw("gyro_sections", &AutopilotConfig::gyro_sections)
+      .def_rw("d_sections", &AutopilotConfig::d_sections)
+      .def_rw("mixer", &AutopilotConfig::mixer);
+
+  nb::class_<Autopilot>(m, "Autopilot")
+      .def(nb::init<const AutopilotConfig&>(), "config"_a)
+      .def("reset", &Autopilot::reset)
+      .def(
+          "step",
+          [](Autopilot& a, const Mat3& attitude, const Vec3& gyro, int level, const Vec4& quaternion,
+             const Vec3& body_rates, double thrust, const Vec3& torque) -> Vec4 {
+            Setpoint sp;
+            sp.level = static_cast<SetpointLevel>(level);
+            sp.attitude = quaternion;
+            sp.body_rates = body_rates;
+            sp.thrust = thrust;
+            sp.torque = torque;
+            return a.step(attitude, gyro, sp);
+          },
+          "attitude"_a, "gyro"_a, "level"_a, "quaternion"_a, "body_rates"_a, "thrust"_a, "torque"_a)
+      .def_prop_ro("k", &Autopilot::k)
+      .def_prop_ro("rate_setpoint", [](const Autopilot& a) -> Vec3 { return a.rate_setpoint(); })
+      .def_prop_ro("integral", [](const Autopilot& a) -> Vec3 { return a.integral(); })
+      .def_prop_ro("rates", [](const Autopilot& a) -> Vec3 { return a.rates(); })
+      .def_prop_ro("torque", [](const Autopilot& a) -> Vec3 { return a.torque(); })
+      .def_prop_ro("rotor_forces", [](const Autopilot& a) -> Vec4 { return a.rotor_forces(); });
 
   nb::class_<ControllerConfig>(m, "ControllerConfig")
       .def(nb::init<>())

@@ -15,6 +15,7 @@ from ..control.cascade import (
 )
 from ..control.estimator import StateEstimator
 from ..control.interaction import PushTask
+from ..control.offboard import Drones
 from ..control.trajectory import Trajectory
 from ..engine import (
     kernel,
@@ -56,6 +57,9 @@ class _Loop:
     task: PushTask | None = None
     forces: object | None = None
     """A disturbance of one's own: ``forces(t, q9, v9) → (3, 3)`` (N), or None."""
+    drones: Drones | None = None
+    """The autopilot mode: the drones' firmware (the cascade runs at its outer rate), or
+    None: the direct mode, the cascade's rotor forces every tick."""
     measurements: deque = field(init=False)
     """The last ``measurement_delay + 1`` measurements, oldest first."""
 
@@ -197,28 +201,48 @@ class SimulationLoop:
             failure = _out_of_bounds(k, q9, desired, options)
             if failure is not None:
                 return failure
-        observer = loop.observer
-        q_m, q_seen = loop.measure(q9)
-        q_e, v_e = observer.update(q_seen, observer.predicted)
-        b = observer.b if observer.disturbance_gain is not None else None
-        contact = None
-        if loop.walls:
-            contact, failure = self._contact_tick(t, q9, q_e)
-            if failure is not None:
-                return failure
+        drones = loop.drones
+        if drones is not None and not drones.due(k):  # the offboard computer's outputs, held
+            q_m, q_e, v_e, out, b = self._held
             if loop.task is not None:
                 desired, rate, acceleration = loop.reference
-                failure = _out_of_bounds(k, q9, desired, options)
+            if loop.walls:
+                log["contact_force"][k] = plant.contact_force()
+                log["in_contact"][k] = any(w.penetration(q9[:3]) > 0.0 for w in loop.walls)
+                for name in ("force_desired", "force_measured"):  # as the offboard saw them
+                    log[name][k] = log[name][k - 1]
+        else:
+            observer = loop.observer
+            reported = None if drones is None else drones.reported_forces()
+            if reported is not None:  # what the autopilots applied, as their telemetry says
+                observer.predicted = loop.cascade.predict(reported)
+            q_m, q_seen = loop.measure(q9)
+            q_e, v_e = observer.update(q_seen, observer.predicted)
+            b = observer.b if observer.disturbance_gain is not None else None
+            contact = None
+            if loop.walls:
+                contact, failure = self._contact_tick(t, q9, q_e)
                 if failure is not None:
                     return failure
-        out = loop.cascade.step(q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force)
-        observer.predicted = out.predicted_acceleration
-        if loop.task is not None:
-            if contact is not None:
-                log["force_measured"][k] = float(out.contact_force @ loop.task.wall.n)
-            elif not loop.sensor.settings.force_sensor and b is not None:
-                # the contact as the disturbance estimate sees it, for the next tick's search
-                loop.tool_force_estimate = loop.cascade.unexplained_tool_force(b)
+                if loop.task is not None:
+                    desired, rate, acceleration = loop.reference
+                    failure = _out_of_bounds(k, q9, desired, options)
+                    if failure is not None:
+                        return failure
+            out = loop.cascade.step(
+                q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force
+            )
+            observer.predicted = out.predicted_acceleration
+            if loop.task is not None:
+                if contact is not None:
+                    log["force_measured"][k] = float(out.contact_force @ loop.task.wall.n)
+                elif not loop.sensor.settings.force_sensor and b is not None:
+                    # the contact as the disturbance estimate sees it, for the next tick's search
+                    loop.tool_force_estimate = loop.cascade.unexplained_tool_force(b)
+            if drones is not None:
+                drones.send(out, loop.cascade.mixer)
+                self._held = (q_m, q_e, v_e, out, b)
+        commanded = out.rotor_forces if drones is None else drones.step(q9, v9)
         row = {
             "t": t,
             "q": q9,
@@ -231,7 +255,7 @@ class SimulationLoop:
             "attitude_desired": out.attitude_desired,
             "thrusts": out.thrusts,
             "torques": out.torques,
-            "rotor_forces_commanded": out.rotor_forces,
+            "rotor_forces_commanded": commanded,
             "q_p_error": q9[list(Q_P)] - desired,
             "drone_rates": v9[[PHI1, PHI2]],
             "loop_residual": plant.constraint_residual,

@@ -23,20 +23,29 @@ plugs in where flypar's stands: a controller (``Vehicle(controller=...)``,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 
+from ..control.autopilot import Autopilot, tuned_inertia
 from ..control.cascade import CascadeController, ControllerSettings, Gains
 from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
+from ..control.offboard import Drones, Offboard
 from ..control.trajectory import SQUARE_START, Trajectory, hold, square
 from ..control.trajectory_template import moves
-from ..engine import CompiledController, CompiledEstimator, CompiledPlant, check_engine
+from ..engine import (
+    CompiledAutopilot,
+    CompiledController,
+    CompiledEstimator,
+    CompiledPlant,
+    check_engine,
+)
 from ..errors import InputError
+from ..robot.dynamics import tick_terms
 from ..robot.model import Q_P, default_configuration
 from ..robot.params import RobotParams
 from ..robot.robot import Robot, load_robot
@@ -87,12 +96,17 @@ class Vehicle:
         The state estimator's tuning (default: :class:`EstimatorSettings`).
     robot : Robot, optional
         An already loaded model (it wins over ``params``).
+    offboard : Offboard, optional
+        The autopilot mode (:mod:`flypar.control.offboard`): the estimator and the cascade
+        at its outer rate, sending each drone's autopilot setpoints. ``None`` (default):
+        the direct mode, the cascade's rotor forces every control period.
     """
 
     params: RobotParams | str | Path | None = None
     controller: ControllerSettings | object | None = None
     estimator: EstimatorSettings | None = None
     robot: Robot | None = None
+    offboard: Offboard | None = None
 
     def __post_init__(self) -> None:
         c = self.controller
@@ -107,6 +121,16 @@ class Vehicle:
             )
         if self.robot is not None and not isinstance(self.robot, Robot):
             raise InputError(f"robot must be a flypar.Robot, got {type(self.robot).__name__}")
+        if self.offboard is not None:
+            if not isinstance(self.offboard, Offboard):
+                raise InputError(
+                    f"offboard must be a flypar.Offboard, got {type(self.offboard).__name__}"
+                )
+            if self.custom:
+                raise InputError(
+                    "the autopilot mode splits flypar's cascade at the drones: a controller "
+                    "of one's own commands the rotors itself (offboard=None)"
+                )
 
     @property
     def custom(self) -> bool:
@@ -452,6 +476,23 @@ class Run:
         plant.reset(start_q9)
         estimator = self.vehicle.estimator or EstimatorSettings()
         settings = self.controller_settings()
+        offboard, drones, offboard_dt = self.vehicle.offboard, None, options.dt
+        if offboard is not None:  # the offboard computer's estimator and cascade, at its rate
+            offboard_dt = offboard.ticks(options.dt) * options.dt
+            settings = replace(settings, dt=offboard_dt)
+            if offboard.attitude_feedforward is not None:
+                settings = replace(settings, attitude_feedforward=offboard.attitude_feedforward)
+            inertia = offboard.autopilot.inertia
+            if inertia is None:
+                inertia = tuned_inertia(tick_terms(robot, start_q9, np.zeros(9)))
+            drones = Drones(
+                offboard,
+                robot.params,
+                np.asarray(inertia),
+                options.dt,
+                self.sensors.seed,
+                CompiledAutopilot if compiled else Autopilot,
+            )
         if settings is None:
             controller = CustomController(robot, self.vehicle.controller, options.dt)
         else:
@@ -461,7 +502,7 @@ class Run:
         parts = _Loop(
             Sensors(self.sensors),
             (CompiledEstimator if compiled else StateEstimator)(
-                self.sensors, options.dt, estimator
+                self.sensors, offboard_dt, estimator
             ),
             controller,
             disturbances,
@@ -469,6 +510,7 @@ class Run:
             walls,
             push_task,
             self.world.force_function(),
+            drones,
         )
         n = int(round(options.duration / options.dt))
         different = None if plant_robot is robot else plant_robot.params
@@ -479,6 +521,7 @@ class Run:
             and options.plant == "pinocchio"
             and settings is not None
             and parts.forces is None
+            and drones is None
         )
         kind = CompiledLoop if in_kernel else SimulationLoop
         return kind(options, robot, different, plant, parts, trajectory, push_task, new_log(n), n)

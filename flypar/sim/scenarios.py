@@ -19,6 +19,7 @@ from ..control.cascade import ControllerSettings, Gains
 from ..control.custom import is_custom
 from ..control.estimator import EstimatorSettings
 from ..control.interaction import PushPlan, push_wall
+from ..control.offboard import Offboard
 from ..control.trajectory import Trajectory
 from ..errors import InputError
 from ..robot.params import RobotParams
@@ -60,6 +61,7 @@ def simulate(
     plant: str = "pinocchio",
     engine: str = "compiled",
     forces: object | None = None,
+    offboard: Offboard | bool | None = None,
     progress: bool = False,
 ) -> Result:
     """Run one of the paper's closed-loop experiments, or the push on a wall.
@@ -138,6 +140,10 @@ def simulate(
     forces : object with ``forces(t, q9, v9)``, or a function ``f(t, q9, v9)``, optional
         A disturbance of one's own: world forces (3, 3) (N) on the tool and the drones'
         CoMs at the plant's state (:mod:`flypar.world.disturbance_template`).
+    offboard : Offboard or bool, optional
+        The autopilot mode (:class:`flypar.Offboard`, ``True`` for its defaults): the
+        estimator and the cascade at its outer rate, each drone flying their setpoints with
+        its own autopilot (docs/autopilot.md). ``None``/``False``: the direct mode.
     progress : bool
         Show a progress bar.
 
@@ -276,8 +282,11 @@ def _vehicle(o: SimpleNamespace, task: Task) -> Vehicle:
                 f"disturbance_observer must be True or False, got {o.disturbance_observer!r}"
             )
         estimator = replace(estimator, disturbance_estimation=o.disturbance_observer)
+    offboard = o.offboard
+    if isinstance(offboard, bool):
+        offboard = Offboard() if offboard else None
     if is_custom(o.controller):
-        return Vehicle(o.params, o.controller, estimator, o.robot)
+        return Vehicle(o.params, o.controller, estimator, o.robot, offboard)
     settings = o.controller or replace(
         task.default_controller(),
         gains=o.gains or Gains(),
@@ -286,7 +295,7 @@ def _vehicle(o: SimpleNamespace, task: Task) -> Vehicle:
     )
     if o.mode is not None:
         settings = replace(settings, interaction=replace(settings.interaction, mode=o.mode))
-    return Vehicle(o.params, settings, estimator, o.robot)
+    return Vehicle(o.params, settings, estimator, o.robot, offboard)
 
 
 def _world(o: SimpleNamespace) -> World:

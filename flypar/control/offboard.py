@@ -1,0 +1,195 @@
+"""The cascade split at the drones: flypar's controller offboard, each drone's autopilot on board.
+
+In the autopilot mode the state estimator and the cascade (:mod:`flypar.control.cascade`)
+run on the offboard computer at :attr:`Offboard.outer_rate`; each period they send every
+drone a :class:`~flypar.control.autopilot.Setpoint` from the same tick's output:
+
+* the attitude ``Rz(ψ^d) Ry(u_θ) Rx(u_φi)`` (eq. 20, 25) as a quaternion;
+* the body rates of that attitude's reference, ``J_rpy (u̇_φi, u̇_θ, ψ̇^d)`` (the attitude
+  loop's feedforward, eq. 27's q̇_a^d);
+* the collective thrust and the body torques of the rotor forces the cascade commands
+  (eq. 22/29 and 28, led when the rotors lag): at the ``torque`` level they are the
+  command, at the others the thrust alone is.
+
+Each drone's :class:`~flypar.control.autopilot.Autopilot` then flies them at its own
+rates (docs/autopilot.md). The direct mode (no autopilot: the cascade's rotor forces at
+1 kHz, eq. 27-28) is the default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ParameterError
+from ..robot.model import PHI1, PHI2, PSI, THETA
+from .autopilot import (
+    SETPOINT_LEVELS,
+    Autopilot,
+    AutopilotSettings,
+    Gyro,
+    Setpoint,
+    body_rates,
+    quaternion_wxyz,
+    ticks_per_period,
+)
+from .cascade import ATTITUDE_FEEDFORWARDS
+
+
+@dataclass(frozen=True)
+class Offboard:
+    """The autopilot mode: the cascade offboard at ``outer_rate``, the drones' firmware on board.
+
+    Parameters
+    ----------
+    outer_rate : float
+        Rate (Hz) of the offboard estimator and cascade, and of the setpoint stream; it must
+        divide the 1 kHz control rate (250, 200, 125, 100, 50, ... Hz).
+    setpoints : {"torque", "rates", "attitude"}
+        The command level (:data:`~flypar.control.autopilot.SETPOINT_LEVELS`).
+    autopilot : AutopilotSettings
+        Each drone's firmware.
+    lead : bool
+        At the ``attitude`` level, lead the attitude by the reference's body rates over the
+        attitude loop's time constant (:func:`drone_setpoints`).
+    attitude_feedforward : {"reference", "measured"} or None
+        The cascade's attitude feedforward in this mode (:class:`ControllerSettings`'s):
+        ``"reference"`` by default, since at 50–250 Hz the paper's filtered derivatives of
+        the measured rolls carry the outer loop's sampling into the feedforward
+        (docs/autopilot.md); ``None``: the controller settings' own.
+    """
+
+    outer_rate: float = 250.0
+    setpoints: str = "torque"
+    autopilot: AutopilotSettings = field(default_factory=AutopilotSettings)
+    lead: bool = True
+    attitude_feedforward: str | None = "reference"
+
+    def __post_init__(self) -> None:
+        if self.setpoints not in SETPOINT_LEVELS:
+            raise ParameterError("setpoints", self.setpoints, f"must be one of {SETPOINT_LEVELS}")
+        if not isinstance(self.autopilot, AutopilotSettings):
+            raise ParameterError(
+                "autopilot", self.autopilot, "must be a flypar.AutopilotSettings"
+            )
+        if self.attitude_feedforward not in (None, *ATTITUDE_FEEDFORWARDS):
+            raise ParameterError(
+                "attitude_feedforward",
+                self.attitude_feedforward,
+                f"must be one of {ATTITUDE_FEEDFORWARDS} or None",
+            )
+        ticks_per_period("outer_rate", self.outer_rate, 1e-3)
+        if self.outer_rate > self.autopilot.rate_loop_rate:
+            raise ParameterError(
+                "outer_rate",
+                self.outer_rate,
+                f"must be at most the autopilot's rate loop ({self.autopilot.rate_loop_rate:g} Hz)",
+            )
+        object.__setattr__(self, "outer_rate", float(self.outer_rate))
+
+    def ticks(self, dt: float) -> int:
+        """Control periods ``dt`` (s) per outer period."""
+        return ticks_per_period("outer_rate", self.outer_rate, dt)
+
+
+def drone_setpoints(
+    out, mixer, level: str, attitude_gain=None
+) -> tuple[Setpoint, Setpoint]:
+    """Both drones' setpoints of one cascade tick's :class:`~flypar.control.ControlOutput`
+    ``out``, with the robot's ``mixer`` (the thrusts and torques of its rotor forces).
+
+    At the ``attitude`` level, with the autopilots' ``attitude_gain`` (3,) (1/s), the
+    attitude is led by the reference's body rates over the attitude loop's time constant:
+    ``R_sp = R^d exp(ω^d ⊘ K)``, so that the attitude loop's P term asks for ω^d when the
+    drone is on its reference (the feedforward the ``rates`` level sends explicitly)."""
+    psi, theta = out.attitude_desired[0], out.attitude_desired[1]
+    rate = out.attitude_rate_desired  # [ψ̇, θ̇, φ̇1, φ̇2]
+    wrenches = out.rotor_forces.reshape(2, 4) @ mixer.matrix.T  # [f_z, τx, τy, τz] each
+    setpoints = []
+    for i in range(2):
+        roll = out.attitude_desired[2 + i]
+        rotation = pin.rpy.rpyToMatrix(roll, theta, psi)  # Rz(ψ) Ry(θ) Rx(φi)
+        omega = body_rates(roll, theta, psi, np.array([rate[2 + i], rate[1], rate[0]]))
+        if level == "attitude" and attitude_gain is not None:
+            rotation = rotation @ pin.exp3(omega / np.asarray(attitude_gain))
+        setpoints.append(
+            Setpoint(
+                level,
+                quaternion_wxyz(rotation),
+                omega,
+                float(wrenches[i, 0]),
+                wrenches[i, 1:].copy(),
+            )
+        )
+    return setpoints[0], setpoints[1]
+
+
+def drone_attitude(q9: np.ndarray, i: int) -> np.ndarray:
+    """Drone ``i``'s orientation (3, 3), body to world: Rz(ψ) Ry(θ) Rx(φi) (docs/model.md)."""
+    return pin.rpy.rpyToMatrix(q9[(PHI1, PHI2)[i]], q9[THETA], q9[PSI])
+
+
+def drone_body_rates(q9: np.ndarray, v9: np.ndarray, i: int) -> np.ndarray:
+    """Drone ``i``'s body angular velocity (3,) (rad/s) at the state (q9, v9)."""
+    roll = (PHI1, PHI2)[i]
+    return body_rates(q9[roll], q9[THETA], q9[PSI], v9[[roll, THETA, PSI]])
+
+
+class Drones:
+    """Both drones' autopilots and gyros, fed each control period in the simulated loop."""
+
+    def __init__(
+        self,
+        offboard: Offboard,
+        params,
+        inertia: np.ndarray,
+        dt: float,
+        seed: int,
+        autopilot: type = Autopilot,
+    ) -> None:
+        s = offboard.autopilot
+        self.offboard = offboard
+        self.level = offboard.setpoints
+        self.ticks = offboard.ticks(dt)
+        # each drone's firmware: the reference, or the kernel's (flypar.engine.CompiledAutopilot)
+        self.autopilots = [autopilot(s, params, inertia[3 * i : 3 * i + 3], dt) for i in range(2)]
+        # each gyro's stream: its own, and not the pose sensor's (seed, "GYRO", drone)
+        self.gyros = [Gyro(s, [seed, 0x4759524F, i]) for i in range(2)]
+        self.setpoints: tuple[Setpoint, Setpoint] | None = None
+        self.readings = np.zeros((2, 3))
+        """(2, 3) the gyros' last readings (rad/s)."""
+        self._sum, self._count = np.zeros(8), 0
+        self._lead = s.attitude_gain if offboard.lead else None
+
+    def due(self, k: int) -> bool:
+        """Whether tick ``k`` starts an outer period (the offboard computer runs)."""
+        return k % self.ticks == 0
+
+    def send(self, out, mixer) -> None:
+        """The setpoints of one cascade tick's output, held until the next."""
+        self.setpoints = drone_setpoints(out, mixer, self.level, self._lead)
+        self._sum[:], self._count = 0.0, 0
+
+    def reported_forces(self) -> np.ndarray | None:
+        """The mean rotor forces (8,) (N) the autopilots commanded since the last setpoints
+        (their actuator telemetry), or None before the first period ends. At the attitude
+        and rates levels the estimator predicts with these: the cascade's own torques are
+        not what the autopilots applied."""
+        if self.level == "torque" or self._count == 0:
+            return None
+        return self._sum / self._count
+
+    def step(self, q9: np.ndarray, v9: np.ndarray) -> np.ndarray:
+        """One control period of both autopilots at the true state: the rotor forces (8,)."""
+        forces = np.empty(8)
+        for i, (autopilot, gyro) in enumerate(zip(self.autopilots, self.gyros, strict=True)):
+            if autopilot.k % autopilot.rate_ticks == 0:  # the gyro is read by the rate loop
+                self.readings[i] = gyro.measure(drone_body_rates(q9, v9, i))
+            forces[4 * i : 4 * i + 4] = autopilot.step(
+                drone_attitude(q9, i), self.readings[i], self.setpoints[i]
+            )
+        self._sum += forces
+        self._count += 1
+        return forces

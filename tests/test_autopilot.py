@@ -1,0 +1,186 @@
+"""The drones' own autopilots (flypar.control.autopilot): their loops, checks, both engines."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import flypar
+from flypar.control.autopilot import (
+    Autopilot,
+    AutopilotSettings,
+    Setpoint,
+    body_rates,
+    quaternion_wxyz,
+    ticks_per_period,
+    tuned_inertia,
+)
+from flypar.control.offboard import Offboard, drone_setpoints
+from flypar.engine import CompiledAutopilot
+from flypar.errors import ParameterError
+from flypar.robot.dynamics import tick_terms
+from flypar.robot.model import default_configuration
+
+PARAMS = flypar.RobotParams()
+INERTIA = np.array([0.07, 0.5, 0.4])
+
+
+def _setpoint(level="attitude", roll=0.0, pitch=0.0, yaw=0.0, thrust=20.0, rates=None, torque=None):
+    rotation = pin.rpy.rpyToMatrix(roll, pitch, yaw)
+    return Setpoint(
+        level,
+        quaternion_wxyz(rotation),
+        np.zeros(3) if rates is None else np.asarray(rates, float),
+        thrust,
+        np.zeros(3) if torque is None else np.asarray(torque, float),
+    )
+
+
+def test_tilt_comes_before_yaw():
+    """A pure roll error gives a roll rate of K_roll times it; a pure yaw error only the
+    yaw weight's share, K_yaw times it (PX4's reduced attitude)."""
+    pilot = Autopilot(AutopilotSettings(), PARAMS, INERTIA, 1e-3)
+    level = np.eye(3)
+    roll = pilot.attitude_loop(level, quaternion_wxyz(pin.rpy.rpyToMatrix(0.1, 0.0, 0.0)))
+    # 2 vec(q_e) = 2 sin(0.05) about x: K_roll times it
+    assert roll == pytest.approx([6.5 * 2 * np.sin(0.05), 0.0, 0.0], abs=1e-12)
+    yaw = pilot.attitude_loop(level, quaternion_wxyz(pin.rpy.rpyToMatrix(0.0, 0.0, 0.2)))
+    # the target turns by K_yaw/K_roll of the yaw, then K_roll on it: K_yaw 2 sin(w 0.1)/w
+    w = 2.8 / 6.5
+    assert yaw == pytest.approx([0.0, 0.0, 6.5 * 2 * np.sin(w * 0.1)], abs=1e-12)
+    assert yaw[2] == pytest.approx(2.8 * 0.2, rel=0.01)
+
+
+def test_rate_loop_integrates_to_its_limit_and_clamps_yaw():
+    """A constant rate error winds the integral up at I K_I e per second, up to its bound;
+    the yaw torque stays within its bound whatever the error."""
+    s = AutopilotSettings(gyro_noise=0.0)
+    pilot = Autopilot(s, PARAMS, INERTIA, 1e-3)
+    torque = pilot.rate_loop(np.zeros(3), np.array([0.1, 0.0, 0.0]))
+    assert pilot.integral[0] == pytest.approx(0.07 * s.rate_i[0] * 0.1 * 2e-3)
+    assert torque[0] == pytest.approx(0.07 * s.rate_p[0] * 0.1 + pilot.integral[0])
+    for _ in range(20000):
+        torque = pilot.rate_loop(np.zeros(3), np.array([5.0, 0.0, 3.0]))
+    assert pilot.integral[0] == pytest.approx(s.integrator_limit[0])
+    assert pilot.integral[2] == pytest.approx(s.integrator_limit[2])
+    assert torque[2] == pytest.approx(s.yaw_torque_limit)
+
+
+def test_loops_run_at_their_rates():
+    """At 1 kHz the attitude loop (250 Hz) updates every 4th call, the rate loop (500 Hz)
+    every 2nd; between them the rotor forces are held."""
+    pilot = Autopilot(AutopilotSettings(), PARAMS, INERTIA, 1e-3)
+    sp = _setpoint(roll=0.05)
+    forces = [pilot.step(np.eye(3), np.full(3, 0.01 * k), sp).copy() for k in range(8)]
+    assert np.array_equal(forces[0], forces[1]) and np.array_equal(forces[2], forces[3])
+    assert not np.array_equal(forces[1], forces[2])
+    assert pilot.attitude_ticks == 4 and pilot.rate_ticks == 2
+
+
+def test_torque_level_mixes_the_setpoint():
+    """At the torque level the autopilot's loops are bypassed: its rotor forces are the
+    mixer's inverse of the setpoint's thrust and torques."""
+    pilot = Autopilot(AutopilotSettings(), PARAMS, INERTIA, 1e-3)
+    sp = _setpoint("torque", thrust=20.0, torque=[0.3, -0.2, 0.05])
+    forces = pilot.step(np.eye(3), np.zeros(3), sp)
+    wrench = flypar.robot.allocation.mixer_matrix(PARAMS) @ forces
+    assert wrench == pytest.approx([20.0, 0.3, -0.2, 0.05], abs=1e-12)
+
+
+@pytest.mark.parametrize("level", ["attitude", "rates", "torque"])
+def test_compiled_autopilot_equals_the_reference(level):
+    """The kernel's autopilot gives the reference's rotor forces, tick by tick, on a drone
+    that tilts, turns and spins with a noisy gyro."""
+    s = AutopilotSettings()
+    python = Autopilot(s, PARAMS, INERTIA, 1e-3)
+    compiled = CompiledAutopilot(s, PARAMS, INERTIA, 1e-3)
+    rng = np.random.default_rng(3)
+    for k in range(400):
+        t = k * 1e-3
+        attitude = pin.rpy.rpyToMatrix(0.3 * np.sin(5 * t), 0.1 * np.cos(3 * t), 0.2 * t)
+        gyro = rng.normal(0.0, 0.5, 3)
+        sp = _setpoint(
+            level,
+            roll=0.2 * np.cos(4 * t),
+            pitch=-0.05,
+            yaw=0.1,
+            thrust=15.0 + np.sin(t),
+            rates=[0.4, -0.1, 0.05],
+            torque=[0.2 * np.sin(t), 0.1, -0.02],
+        )
+        a = python.step(attitude, gyro, sp)
+        b = compiled.step(attitude, gyro, sp)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled.integral, python.integral, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled.rate_setpoint, python.rate_setpoint, rtol=0, atol=1e-12)
+
+
+def test_rates_must_divide_the_control_rate():
+    """Every rate divides the 1 kHz control rate a whole number of times: 400 Hz is refused
+    with the nearest rates that do."""
+    assert ticks_per_period("outer_rate", 250.0, 1e-3) == 4
+    with pytest.raises(ParameterError, match="nearest are 333.3.* and 500 Hz"):
+        ticks_per_period("rate_loop_rate", 400.0, 1e-3)
+    with pytest.raises(ParameterError, match="rate_loop_rate"):
+        Autopilot(AutopilotSettings(rate_loop_rate=400.0), PARAMS, INERTIA, 1e-3)
+    with pytest.raises(ParameterError, match="positive"):
+        Offboard(outer_rate=-50.0)
+    with pytest.raises(ParameterError, match="at most the autopilot's rate loop"):
+        Offboard(outer_rate=1000.0)
+
+
+@pytest.mark.parametrize(
+    "change, culprit",
+    [
+        ({"attitude_gain": (25.0, 6.5, 2.8)}, "attitude_gain"),  # as fast as its rate loop
+        ({"rate_p": (400.0, 30.0, 40.0)}, "rate_p"),  # beyond what 500 Hz samples
+        ({"gyro_cutoff_hz": 300.0}, "gyro_cutoff_hz"),
+        ({"integrator_limit": (-1.0, 1.0, 1.0)}, "integrator_limit"),
+        ({"gyro_noise": float("nan")}, "gyro_noise"),
+        ({"inertia": (1.0, 2.0)}, "inertia"),
+    ],
+)
+def test_unstable_or_bad_settings_are_refused(change, culprit):
+    with pytest.raises(ParameterError) as info:
+        AutopilotSettings(**change)
+    assert info.value.field == culprit
+
+
+def test_settings_round_trip_through_toml(tmp_path):
+    settings = AutopilotSettings(attitude_gain=(8.0, 8.0, 3.0), gyro_noise=0.01)
+    path = tmp_path / "autopilot.toml"
+    settings.save(path)
+    assert AutopilotSettings.load(path) == settings
+    path.write_text("atitude_gain = [1, 2, 3]\n")
+    with pytest.raises(ParameterError, match="did you mean 'attitude_gain'"):
+        AutopilotSettings.load(path)
+
+
+def test_tuned_inertia_is_the_drones_share_of_the_robot():
+    """Each drone's roll carries its own roll's apparent inertia (above the drone's own
+    0.01152 kg·m², below that plus m_d d² about its joint); pitch and yaw carry half
+    the assembled robot's, which is far above a drone's own."""
+    q9 = default_configuration()
+    inertia = tuned_inertia(tick_terms(flypar.load_robot(), q9, np.zeros(9)))
+    m, d = PARAMS.drone_mass, PARAMS.joint_offset
+    assert 0.01152 < inertia[0] <= 0.01152 + m * d * d + 1e-9
+    assert inertia[0] == pytest.approx(inertia[3], rel=1e-3)  # the pose is all but symmetric
+    assert inertia[1] == pytest.approx(inertia[4]) and inertia[2] == pytest.approx(inertia[5])
+    assert inertia[2] > 10 * 0.0218  # yaw: the drones are 0.6 m and more apart
+
+
+def test_setpoints_carry_the_cascade_tick():
+    """The setpoints' attitude is Rz(ψ^d) Ry(u_θ) Rx(u_φi), their thrust and torques those
+    of the cascade's rotor forces."""
+    robot = flypar.load_robot()
+    controller = flypar.CascadeController(robot)
+    q9 = default_configuration()
+    out = controller.step(q9, np.zeros(9), q9[[1, 2, 5, 6]], np.zeros(4), np.zeros(4))
+    sp1, sp2 = drone_setpoints(out, controller.mixer, "torque")
+    x, y, z, w = pin.Quaternion(pin.rpy.rpyToMatrix(out.attitude_desired[3], 0.0, 0.0)).coeffs()
+    assert sp2.attitude == pytest.approx(np.sign(w) * np.array([w, x, y, z]), abs=1e-12)
+    wrench = controller.mixer.matrix @ out.rotor_forces[:4]
+    assert sp1.thrust == pytest.approx(wrench[0]) and sp1.torque == pytest.approx(wrench[1:])
+    rates = body_rates(0.1, 0.0, 0.0, np.array([1.0, 0.0, 0.0]))
+    assert rates == pytest.approx([1.0, 0.0, 0.0])
