@@ -161,15 +161,14 @@ class Drones:
         self.readings = np.zeros((2, 3))
         """(2, 3) the gyros' last readings (rad/s)."""
         self._sum, self._count = np.zeros(8), 0
-        self._lead = s.attitude_gain if offboard.lead else None
 
     def due(self, k: int) -> bool:
         """Whether tick ``k`` starts an outer period (the offboard computer runs)."""
         return k % self.ticks == 0
 
-    def send(self, out, mixer) -> None:
-        """The setpoints of one cascade tick's output, held until the next."""
-        self.setpoints = drone_setpoints(out, mixer, self.level, self._lead)
+    def send(self, setpoints: tuple[Setpoint, Setpoint]) -> None:
+        """The offboard computer's setpoints, held until the next."""
+        self.setpoints = setpoints
         self._sum[:], self._count = 0.0, 0
 
     def reported_forces(self) -> np.ndarray | None:
@@ -193,3 +192,122 @@ class Drones:
         self._sum += forces
         self._count += 1
         return forces
+
+
+class OffboardController:
+    """flypar's controller as the offboard computer runs it: measurements in, setpoints out.
+
+    No simulation inside: drive it from your own loop (a ROS 2 node, a MAVLink script) once
+    per outer period (:attr:`period`, s), with the measured q9 and, where the autopilots
+    report them, the rotor forces they applied; it returns each drone's
+    :class:`~flypar.control.autopilot.Setpoint` (docs/mavlink.md maps them onto MAVLink's
+    SET_ATTITUDE_TARGET). The simulated autopilot mode (``simulate(..., offboard=...)``)
+    drives exactly this object.
+
+    Parameters
+    ----------
+    estimator, cascade :
+        The state estimator (:class:`~flypar.control.estimator.StateEstimator` or its
+        compiled twin) built for :attr:`period`, and the cascade
+        (:class:`~flypar.control.cascade.CascadeController` or
+        :class:`~flypar.engine.CompiledController`) whose settings' ``dt`` is :attr:`period`.
+    offboard : Offboard
+        The command level and the autopilots' settings (the attitude level's lead).
+    trajectory : Trajectory, optional
+        The desired q_p; without it, give each :meth:`update` its ``reference``.
+
+    Use :meth:`build` to make one from a robot and settings.
+    """
+
+    def __init__(self, estimator, cascade, offboard: Offboard, trajectory=None) -> None:
+        self.estimator, self.cascade, self.offboard = estimator, cascade, offboard
+        self.trajectory = trajectory
+        self.period = float(cascade.settings.dt)
+        """The outer period (s): the estimator's and the cascade's."""
+        self._lead = offboard.autopilot.attitude_gain if offboard.lead else None
+        self.output = None
+        """The last cascade tick's :class:`~flypar.control.ControlOutput`."""
+        self.setpoints: tuple[Setpoint, Setpoint] | None = None
+        """The last setpoints sent."""
+
+    @classmethod
+    def build(
+        cls,
+        robot,
+        offboard: Offboard | None = None,
+        controller=None,
+        estimator=None,
+        sensors=None,
+        trajectory=None,
+        engine: str = "compiled",
+    ) -> OffboardController:
+        """The controller of ``robot`` (:class:`flypar.Robot`) at ``offboard``'s outer rate:
+        its cascade (``controller``: ControllerSettings, default the paper's), its estimator
+        (``estimator``: EstimatorSettings, tuned for ``sensors``: SensorSettings), in the
+        compiled engine or the Python reference."""
+        from dataclasses import replace as _replace
+
+        from ..engine import CompiledController, CompiledEstimator, check_engine
+        from ..world.sensors import SensorSettings
+        from .cascade import CascadeController, ControllerSettings
+        from .estimator import EstimatorSettings, StateEstimator
+
+        offboard = Offboard() if offboard is None else offboard
+        compiled = check_engine(engine) == "compiled"
+        period = offboard.ticks(1e-3) * 1e-3
+        settings = _replace(controller or ControllerSettings(), dt=period)
+        if offboard.attitude_feedforward is not None:
+            settings = _replace(settings, attitude_feedforward=offboard.attitude_feedforward)
+        cascade = (CompiledController if compiled else CascadeController)(robot, settings)
+        observer = (CompiledEstimator if compiled else StateEstimator)(
+            sensors or SensorSettings(), period, estimator or EstimatorSettings()
+        )
+        return cls(observer, cascade, offboard, trajectory)
+
+    @property
+    def disturbance(self) -> np.ndarray | None:
+        """The estimator's unexplained acceleration b (9,), or None when it does not estimate it."""
+        e = self.estimator
+        return e.b if e.disturbance_gain is not None else None
+
+    def estimate(
+        self, q9_measured: np.ndarray, reported_forces: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Fuse one measurement of q9 (9,); ``reported_forces`` (8,) (N) are the rotor forces
+        the autopilots applied over the last period (their telemetry), the estimator's
+        prediction instead of the cascade's own command. Returns (q9, v9) estimated."""
+        if reported_forces is not None:
+            self.estimator.predicted = self.cascade.predict(reported_forces)
+        return self.estimator.update(q9_measured, self.estimator.predicted)
+
+    def control(self, reference, contact=None, tool_force=None) -> tuple[Setpoint, Setpoint]:
+        """The cascade's tick at the last estimate, towards ``reference`` (q_p^d, q̇_p^d, q̈_p^d)
+        (each (4,)), and both drones' setpoints of it (contact and tool force: see
+        :meth:`CascadeController.step <flypar.control.CascadeController.step>`)."""
+        e = self.estimator
+        q_e, v_e = e.q, e.v
+        out = self.cascade.step(q_e, v_e, *reference, self.disturbance, contact, tool_force)
+        e.predicted = out.predicted_acceleration
+        self.output = out
+        level = self.offboard.setpoints
+        self.setpoints = drone_setpoints(out, self.cascade.mixer, level, self._lead)
+        return self.setpoints
+
+    def update(
+        self, t: float, q9_measured, reference=None, reported_forces=None
+    ) -> tuple[Setpoint, Setpoint]:
+        """One outer period at time ``t`` (s): :meth:`estimate`, then :meth:`control` towards
+        ``reference`` (default: the trajectory at ``t``). Returns both drones' setpoints."""
+        from ..validation import as_vector
+
+        q9_measured = as_vector(q9_measured, 9, "q9_measured")
+        if reported_forces is not None:
+            reported_forces = as_vector(reported_forces, 8, "reported_forces")
+        if reference is None:
+            if self.trajectory is None:
+                raise ParameterError(
+                    "reference", None, "give the reference (q_p^d, q̇_p^d, q̈_p^d), or a trajectory"
+                )
+            reference = self.trajectory(t)
+        self.estimate(q9_measured, reported_forces)
+        return self.control(reference)

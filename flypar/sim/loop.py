@@ -15,7 +15,7 @@ from ..control.cascade import (
 )
 from ..control.estimator import StateEstimator
 from ..control.interaction import PushTask
-from ..control.offboard import Drones
+from ..control.offboard import Drones, OffboardController
 from ..control.trajectory import Trajectory
 from ..engine import (
     kernel,
@@ -60,6 +60,9 @@ class _Loop:
     drones: Drones | None = None
     """The autopilot mode: the drones' firmware (the cascade runs at its outer rate), or
     None: the direct mode, the cascade's rotor forces every tick."""
+    offboard: OffboardController | None = None
+    """The autopilot mode: the offboard computer (its estimator and cascade are
+    :attr:`observer` and :attr:`cascade`), or None."""
     measurements: deque = field(init=False)
     """The last ``measurement_delay + 1`` measurements, oldest first."""
 
@@ -213,11 +216,12 @@ class SimulationLoop:
                     log[name][k] = log[name][k - 1]
         else:
             observer = loop.observer
-            reported = None if drones is None else drones.reported_forces()
-            if reported is not None:  # what the autopilots applied, as their telemetry says
-                observer.predicted = loop.cascade.predict(reported)
+            offboard = loop.offboard
             q_m, q_seen = loop.measure(q9)
-            q_e, v_e = observer.update(q_seen, observer.predicted)
+            if offboard is None:
+                q_e, v_e = observer.update(q_seen, observer.predicted)
+            else:  # the offboard computer: what the autopilots applied, as they report it
+                q_e, v_e = offboard.estimate(q_seen, drones.reported_forces())
             b = observer.b if observer.disturbance_gain is not None else None
             contact = None
             if loop.walls:
@@ -229,19 +233,22 @@ class SimulationLoop:
                     failure = _out_of_bounds(k, q9, desired, options)
                     if failure is not None:
                         return failure
-            out = loop.cascade.step(
-                q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force
-            )
-            observer.predicted = out.predicted_acceleration
+            if offboard is None:
+                out = loop.cascade.step(
+                    q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force
+                )
+                observer.predicted = out.predicted_acceleration
+            else:
+                reference = (desired, rate, acceleration)
+                drones.send(offboard.control(reference, contact, loop.tool_force))
+                out = offboard.output
+                self._held = (q_m, q_e, v_e, out, b)
             if loop.task is not None:
                 if contact is not None:
                     log["force_measured"][k] = float(out.contact_force @ loop.task.wall.n)
                 elif not loop.sensor.settings.force_sensor and b is not None:
                     # the contact as the disturbance estimate sees it, for the next tick's search
                     loop.tool_force_estimate = loop.cascade.unexplained_tool_force(b)
-            if drones is not None:
-                drones.send(out, loop.cascade.mixer)
-                self._held = (q_m, q_e, v_e, out, b)
         commanded = out.rotor_forces if drones is None else drones.step(q9, v9)
         row = {
             "t": t,

@@ -34,7 +34,7 @@ from ..control.cascade import CascadeController, ControllerSettings, Gains
 from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
-from ..control.offboard import Drones, Offboard
+from ..control.offboard import Drones, Offboard, OffboardController
 from ..control.trajectory import SQUARE_START, Trajectory, hold, square
 from ..control.trajectory_template import moves
 from ..engine import (
@@ -512,6 +512,10 @@ class Run:
             self.world.force_function(),
             drones,
         )
+        if drones is not None:
+            parts.offboard = OffboardController(
+                parts.observer, controller, self.vehicle.offboard, trajectory
+            )
         n = int(round(options.duration / options.dt))
         different = None if plant_robot is robot else plant_robot.params
         # the whole loop in the kernel when every part is compiled and no policy acts in it
