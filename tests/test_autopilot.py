@@ -184,3 +184,72 @@ def test_setpoints_carry_the_cascade_tick():
     assert sp1.thrust == pytest.approx(wrench[0]) and sp1.torque == pytest.approx(wrench[1:])
     rates = body_rates(0.1, 0.0, 0.0, np.array([1.0, 0.0, 0.0]))
     assert rates == pytest.approx([1.0, 0.0, 0.0])
+
+
+# -- whole runs in the autopilot mode --------------------------------------------------------
+LAGGING = flypar.RobotParams(rotor_time_constant=0.03)
+
+
+@pytest.mark.parametrize("level, rate", [("torque", 250.0), ("attitude", 100.0), ("rates", 50.0)])
+def test_the_kernels_autopilot_loop_equals_the_reference(level, rate):
+    """The whole autopilot-mode loop in the kernel (offboard estimator and cascade at the outer
+    rate, both autopilots and gyros every period) gives the reference's log."""
+    offboard = flypar.Offboard(outer_rate=rate, setpoints=level)
+    runs = [
+        flypar.simulate("square", duration=0.6, params=LAGGING, engine=e, offboard=offboard)
+        for e in ("python", "compiled")
+    ]
+    python, compiled = runs
+    for name in ("q", "q_estimated", "v_estimated", "rotor_forces_commanded", "rotor_forces"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(python, name), atol=1e-9)
+    for name, column in python.autopilot.items():
+        np.testing.assert_allclose(compiled.autopilot[name], column, atol=1e-8, err_msg=name)
+    # the offboard outputs are held between outer periods, the autopilots' are not
+    ticks = int(round(1000 / rate))
+    held = np.repeat(python.q_estimated[:1], ticks - 1, axis=0)
+    assert np.array_equal(python.q_estimated[1:ticks], held)
+    assert python.summary["autopilot"]["setpoints"] == level
+
+
+def test_the_offboard_controller_runs_without_the_simulator():
+    """OffboardController, driven from a loop of one's own (a plant, sensors, both autopilots
+    stepped by hand), flies exactly what simulate() flies in the autopilot mode."""
+    from flypar.control.offboard import Drones, OffboardController
+    from flypar.control.trajectory import SQUARE_START, square
+    from flypar.world.plant import Plant
+    from flypar.world.sensors import Sensors, SensorSettings
+
+    offboard = flypar.Offboard(outer_rate=100.0, setpoints="attitude")
+    simulated = flypar.simulate(
+        "square", duration=0.3, params=LAGGING, engine="python", offboard=offboard
+    )
+    robot = flypar.load_robot(LAGGING)
+    q0 = default_configuration()
+    trajectory = square(q0[[1, 2, 5, 6]], 3.0, SQUARE_START)
+    controller = OffboardController.build(
+        robot, offboard, trajectory=trajectory, engine="python"
+    )
+    inertia = tuned_inertia(tick_terms(robot, q0, np.zeros(9)))
+    drones = Drones(offboard, LAGGING, inertia, 1e-3, seed=0)  # the firmware, simulated here
+    plant, sensors = Plant(robot), Sensors(SensorSettings())
+    plant.reset(q0)
+    for k in range(len(simulated.t) - 1):
+        q9, v9 = plant.paper_state()
+        if k % 10 == 0:  # every outer period: the measurement in, the setpoints out
+            measured, reported = sensors.measure(q9), drones.reported_forces()
+            setpoints = controller.update(k * 1e-3, measured, reported_forces=reported)
+            drones.send(setpoints)
+        forces = drones.step(q9, v9)
+        assert np.array_equal(forces, simulated.rotor_forces_commanded[k])
+        plant.step(forces)
+    assert np.array_equal(plant.paper_state()[0], simulated.q[-1])
+
+
+def test_an_autopilot_mode_that_does_not_fit_is_refused():
+    with pytest.raises(flypar.InputError, match="controller of one's own"):
+        flypar.Vehicle(controller=object.__new__(type("Own", (), {"step": lambda *a: None})),
+                       offboard=flypar.Offboard())
+    with pytest.raises(ParameterError, match="setpoints"):
+        flypar.Offboard(setpoints="thrust")
+    with pytest.raises(ParameterError, match="outer_rate"):
+        flypar.Offboard(outer_rate=120.0)  # 8.33 ticks of 1 ms

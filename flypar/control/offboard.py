@@ -193,6 +193,18 @@ class Drones:
         self._count += 1
         return forces
 
+    def record(self, log: dict, k: int) -> None:
+        """The setpoints and the autopilots' state into row ``k`` of the log's autopilot
+        columns (:data:`flypar.sim.log.AUTOPILOT_COLUMNS`)."""
+        for i, (sp, autopilot) in enumerate(zip(self.setpoints, self.autopilots, strict=True)):
+            log["setpoint_attitude"][k, i] = sp.attitude
+            log["setpoint_rates"][k, i] = sp.body_rates
+            log["setpoint_thrust"][k, i] = sp.thrust
+            log["setpoint_torque"][k, i] = sp.torque
+            log["autopilot_rates"][k, i] = autopilot.rates
+            log["autopilot_rate_setpoint"][k, i] = autopilot.rate_setpoint
+            log["autopilot_integral"][k, i] = autopilot.integral
+
 
 class OffboardController:
     """flypar's controller as the offboard computer runs it: measurements in, setpoints out.

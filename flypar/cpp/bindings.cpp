@@ -54,6 +54,8 @@ struct LoopHolder {
   Array reference;
   std::optional<Array> noise, external, force_noise;
   std::unique_ptr<Loop> loop;
+  std::unique_ptr<Drones> drones;
+  nb::list keep;  // what the drones read: their autopilots, the gyros' draws, the log
 };
 
 // One input vector, read without a copy (flypar/engine.py converts anything else).
@@ -447,7 +449,7 @@ NB_MODULE(_kernel, m) {
             if (n < 0 || delay < 0) throw std::invalid_argument("n and delay must be >= 0");
             const size_t rows = static_cast<size_t>(n) + 1;
             new (self) LoopHolder{cascade, estimator, plant, task, log, reference,
-                                  noise, external, force_noise, nullptr};
+                                  noise, external, force_noise, nullptr, nullptr, nb::list()};
             LoopInputs in;
             in.reference = optional_rows(reference, rows, 12, "reference");
             in.noise = optional_rows(noise, rows, 9, "noise");
@@ -503,6 +505,39 @@ NB_MODULE(_kernel, m) {
             return h.loop->run(begin, end);
           },
           "begin"_a, "end"_a)
+      .def(
+          "set_drones",
+          [](LoopHolder& h, nb::object first, nb::object second, int level, int ticks,
+             std::optional<Vec3> lead, const Vec3& gyro_bias, double gyro_noise, Array draws_first,
+             Array draws_second, nb::dict log) {
+            if (ticks < 1) throw std::invalid_argument("ticks must be >= 1");
+            if (level < 0 || level > 2) throw std::invalid_argument("level must be 0, 1 or 2");
+            const size_t rows = nb::len(nb::object(log["t"]));
+            AutopilotColumns c;
+            c.setpoint_attitude = column<double>(log, "setpoint_attitude", rows, 8);
+            c.setpoint_rates = column<double>(log, "setpoint_rates", rows, 6);
+            c.setpoint_thrust = column<double>(log, "setpoint_thrust", rows, 2);
+            c.setpoint_torque = column<double>(log, "setpoint_torque", rows, 6);
+            c.autopilot_rates = column<double>(log, "autopilot_rates", rows, 6);
+            c.autopilot_rate_setpoint = column<double>(log, "autopilot_rate_setpoint", rows, 6);
+            c.autopilot_integral = column<double>(log, "autopilot_integral", rows, 6);
+            Autopilot& a = nb::cast<Autopilot&>(first);
+            Autopilot& b = nb::cast<Autopilot&>(second);
+            const size_t draws = rows / static_cast<size_t>(a.config().rate_ticks) + 1;
+            if (draws_first.size() < 3 * draws || draws_second.size() < 3 * draws)
+              throw std::invalid_argument("one gyro draw (3) per rate-loop period of the run");
+            h.drones = std::make_unique<Drones>(a, b, static_cast<SetpointLevel>(level), ticks,
+                                                lead ? &*lead : nullptr, gyro_bias, gyro_noise,
+                                                draws_first.data(), draws_second.data(), c);
+            h.keep.append(first);
+            h.keep.append(second);
+            h.keep.append(draws_first);
+            h.keep.append(draws_second);
+            h.keep.append(log);
+            h.loop->set_drones(h.drones.get());
+          },
+          "first"_a, "second"_a, "level"_a, "ticks"_a, "lead"_a.none(), "gyro_bias"_a,
+          "gyro_noise"_a, "draws_first"_a, "draws_second"_a, "log"_a)
       .def("start", [](LoopHolder& h) { return h.loop->start(); })
       .def(
           "act",

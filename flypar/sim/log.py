@@ -58,12 +58,34 @@ LOG_COLUMNS = {
 }
 
 
-def new_log(n: int) -> dict[str, np.ndarray]:
-    """The log of a run of ``n + 1`` ticks: every column of :data:`LOG_COLUMNS`, zeros."""
-    log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in LOG_COLUMNS.items()}
+#: Columns the autopilot mode adds (:class:`flypar.Offboard`): both drones' rows per tick.
+AUTOPILOT_COLUMNS = {
+    "setpoint_attitude": (
+        (2, 4),
+        "–",
+        "each drone's attitude setpoint, unit quaternion (w, x, y, z), body to world",
+    ),
+    "setpoint_rates": ((2, 3), "rad/s", "each drone's body-rate setpoint (feedforward), body"),
+    "setpoint_thrust": ((2,), "N", "each drone's collective thrust setpoint"),
+    "setpoint_torque": ((2, 3), "N·m", "each drone's torque setpoint (the torque level's)"),
+    "autopilot_rates": ((2, 3), "rad/s", "each autopilot's filtered gyro rates"),
+    "autopilot_rate_setpoint": (
+        (2, 3),
+        "rad/s",
+        "each autopilot's body-rate setpoint (its attitude loop's output)",
+    ),
+    "autopilot_integral": ((2, 3), "N·m", "each autopilot's rate-loop integral"),
+}
+
+
+def new_log(n: int, autopilot: bool = False) -> dict[str, np.ndarray]:
+    """The log of a run of ``n + 1`` ticks: every column of :data:`LOG_COLUMNS`, zeros, and
+    with ``autopilot`` those of :data:`AUTOPILOT_COLUMNS`."""
+    columns = LOG_COLUMNS | (AUTOPILOT_COLUMNS if autopilot else {})
+    log = {name: np.zeros((n + 1, *shape)) for name, (shape, _, _) in columns.items()}
     log["saturated"] = np.zeros((n + 1, 8), dtype=bool)
     log["in_contact"] = np.zeros(n + 1, dtype=bool)
     return log
 
 
-__all__ = ["LOG_COLUMNS", "new_log"]
+__all__ = ["AUTOPILOT_COLUMNS", "LOG_COLUMNS", "new_log"]

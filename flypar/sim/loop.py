@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..control.autopilot import SETPOINT_LEVELS
 from ..control.cascade import (
     CascadeController,
     ContactReference,
@@ -33,6 +34,7 @@ from ..robot.robot import Robot
 from ..world.contact import Wall
 from ..world.disturbances import Disturbances, Wind, external_forces
 from ..world.sensors import Sensors
+from .log import AUTOPILOT_COLUMNS, LOG_COLUMNS
 from .options import SimulationOptions
 from .result import Result
 from .summary import failure_cause, summarize
@@ -249,7 +251,10 @@ class SimulationLoop:
                 elif not loop.sensor.settings.force_sensor and b is not None:
                     # the contact as the disturbance estimate sees it, for the next tick's search
                     loop.tool_force_estimate = loop.cascade.unexplained_tool_force(b)
-        commanded = out.rotor_forces if drones is None else drones.step(q9, v9)
+        commanded = out.rotor_forces
+        if drones is not None:
+            commanded = drones.step(q9, v9)
+            drones.record(log, k)
         row = {
             "t": t,
             "q": q9,
@@ -386,7 +391,12 @@ class SimulationLoop:
             plant_params=self.different_plant,
             trajectory=self.trajectory,
             phases=phases,
-            **{name: column[:rows] for name, column in self.log.items()},
+            autopilot=(
+                None
+                if self.parts.drones is None
+                else {name: self.log[name][:rows] for name in AUTOPILOT_COLUMNS}
+            ),
+            **{name: self.log[name][:rows] for name in LOG_COLUMNS},
         )
         result.summary = summarize(result, wall_time=wall)
         return result
@@ -442,6 +452,30 @@ class CompiledLoop(SimulationLoop):
             options.divergence_bound,
             SINGULARITY_THRESHOLD,
             self._task,
+        )
+        if parts.drones is not None:
+            self._set_drones(parts.drones, n)
+
+    def _set_drones(self, drones, n: int) -> None:
+        """The autopilot mode in the kernel: the autopilots (compiled), their gyros' draws."""
+        first, second = (a.kernel for a in drones.autopilots)
+        rate_ticks = drones.autopilots[0].rate_ticks
+        draws = [  # Gyro.measure's stream: one normal triple per rate-loop period
+            gyro._rng.standard_normal((n // rate_ticks + 2, 3)) for gyro in drones.gyros
+        ]
+        settings = drones.offboard.autopilot
+        lead = np.array(settings.attitude_gain) if drones.offboard.lead else None
+        self._kernel.set_drones(
+            first,
+            second,
+            SETPOINT_LEVELS.index(drones.level),
+            drones.ticks,
+            lead,
+            np.array(settings.gyro_bias),
+            settings.gyro_noise,
+            draws[0],
+            draws[1],
+            self.log,
         )
 
     def _run(self, end: int) -> None:

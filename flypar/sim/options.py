@@ -61,6 +61,8 @@ class SimulationOptions:
     """The simulator of the robot: flypar's Pinocchio plant, or MuJoCo (:data:`PLANTS`)."""
     engine: str = "compiled"
     """Who computed the loop: the compiled engine or the Python reference (:mod:`flypar.engine`)."""
+    offboard: object | None = None
+    """The autopilot mode (:class:`flypar.Offboard`) the run flew, or ``None``: the direct mode."""
     controller_differs: dict = field(default_factory=dict)
     """The controller's and the estimator's settings that differ from the defaults, by
     name (``gains.lateral``, ``estimator.disturbance_noise``, ...), as the summary keeps them."""

@@ -438,6 +438,7 @@ class Run:
             force_sensor=s.force_sensor,
             plant=self.world.plant,
             engine=self.engine,
+            offboard=self.vehicle.offboard,
             controller_differs=settings_differences(settings, estimator),
         )
 
@@ -525,10 +526,10 @@ class Run:
             and options.plant == "pinocchio"
             and settings is not None
             and parts.forces is None
-            and drones is None
         )
         kind = CompiledLoop if in_kernel else SimulationLoop
-        return kind(options, robot, different, plant, parts, trajectory, push_task, new_log(n), n)
+        log = new_log(n, autopilot=drones is not None)
+        return kind(options, robot, different, plant, parts, trajectory, push_task, log, n)
 
 
 def settings_differences(settings: ControllerSettings | None, estimator: EstimatorSettings) -> dict:

@@ -17,7 +17,7 @@ from ..robot.params import RobotParams
 from .checks import (
     summary_window,
 )
-from .log import LOG_COLUMNS
+from .log import AUTOPILOT_COLUMNS, LOG_COLUMNS
 from .options import SimulationOptions
 from .output import FIGURE_FORMATS, prepare_folder
 
@@ -65,6 +65,9 @@ class Result:
     """The plant's robot, when it is not the controller's model (``None``: the same)."""
     phases: dict | None = None
     """The push scenario's phases: name → start time (s), as the run found them."""
+    autopilot: dict | None = None
+    """The autopilot mode's columns (:data:`~flypar.sim.log.AUTOPILOT_COLUMNS`): the drones'
+    setpoints and their autopilots' state, one row per tick; ``None`` in the direct mode."""
 
     def window(self) -> tuple[tuple[float, float], str]:
         """The interval (s) the summary's errors are computed over, and why.
@@ -98,8 +101,9 @@ class Result:
         return (start, end), reason
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The time series by name, as in :data:`LOG_COLUMNS`."""
-        return {name: getattr(self, name) for name in LOG_COLUMNS}
+        """The time series by name, as in :data:`LOG_COLUMNS` (and, in the autopilot mode,
+        :data:`AUTOPILOT_COLUMNS`)."""
+        return {name: getattr(self, name) for name in LOG_COLUMNS} | (self.autopilot or {})
 
     def save(
         self,
@@ -134,7 +138,8 @@ class Result:
                     old.unlink()
         paths = {"summary": out / "summary.json", "log": out / "log.npz"}
         paths["summary"].write_text(json.dumps(self.summary, indent=2) + "\n")
-        columns = json.dumps({k: {"unit": u, "meaning": m} for k, (_, u, m) in LOG_COLUMNS.items()})
+        described = LOG_COLUMNS | (AUTOPILOT_COLUMNS if self.autopilot else {})
+        columns = json.dumps({k: {"unit": u, "meaning": m} for k, (_, u, m) in described.items()})
         np.savez_compressed(paths["log"], columns=np.array(columns), **self.arrays())
         if figures:
             from ..viz.plots import result_figures

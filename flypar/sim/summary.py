@@ -117,6 +117,28 @@ def _yaw_sentence(record: dict) -> str:
 CLIPPING_GAP = 0.5
 
 
+def _autopilot(offboard) -> dict | None:
+    """The autopilot mode as the summary keeps it: its outer rate, its command level, and
+    the autopilots' settings that differ from the defaults; ``None`` in the direct mode."""
+    if offboard is None:
+        return None
+    from ..control.autopilot import AutopilotSettings
+
+    default = AutopilotSettings()
+    differs = {
+        f.name: getattr(offboard.autopilot, f.name)
+        for f in dataclasses.fields(AutopilotSettings)
+        if getattr(offboard.autopilot, f.name) != getattr(default, f.name)
+    }
+    return {
+        "outer_rate_hz": offboard.outer_rate,
+        "setpoints": offboard.setpoints,
+        "lead": offboard.lead,
+        "attitude_feedforward": offboard.attitude_feedforward,
+        "differs": {k: list(v) if isinstance(v, tuple) else v for k, v in differs.items()},
+    }
+
+
 def failure_cause(result: Result, reason: str) -> dict:
     """What gave out in a run that failed with ``reason``, from its log up to the failure.
 
@@ -209,6 +231,7 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
         "perturbation_compensation": o.perturbation_compensation,
         "disturbance_observer": o.disturbance_observer,
         "controller_differs": dict(o.controller_differs),
+        "autopilot": _autopilot(o.offboard),
         "disturbances": o.disturbances.differences(),
         "plant_differs": (
             {}
@@ -333,6 +356,13 @@ def summary_table(summary: dict) -> str:
     if summary.get("controller_differs"):
         changes = ", ".join(f"{k} = {v}" for k, v in summary["controller_differs"].items())
         lines.append(f"controller: {changes}")
+    autopilot = summary.get("autopilot")
+    if autopilot:
+        rate = autopilot["outer_rate_hz"]
+        line = f"autopilots: {autopilot['setpoints']} setpoints at {rate:g} Hz"
+        if autopilot["differs"]:
+            line += " (" + ", ".join(f"{k} = {v}" for k, v in autopilot["differs"].items()) + ")"
+        lines.append(line)
     lines.append(f"{'':24s}{'final':>10s}{'RMS':>10s}{'max':>10s}")
     for key, label in (
         ("effector_error_mm", "effector position (mm)"),

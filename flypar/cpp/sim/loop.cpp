@@ -65,6 +65,11 @@ bool Loop::tick(int k) {
   Vec4 acceleration = reference.tail<4>();
   double error = 0.0;
   if (task_ == nullptr && out_of_bounds(k, q9, desired, error)) return false;
+  if (drones_ != nullptr && !drones_->due(k)) {
+    held_tick(k, q9, v9, desired, error);
+    return true;
+  }
+  const int period = drones_ != nullptr ? drones_->ticks() : 1;
   // Sensors.measure: quantised joint angles, then uniform noise
   Vec9 q_m = q9;
   if (in_.encoder_step > 0.0) {
@@ -76,9 +81,14 @@ bool Loop::tick(int k) {
     q_m[PHI1] = q9[PHI] + joint1;
     q_m[PHI2] = q9[PHI] + joint3 + joint2;
   }
-  if (in_.noise != nullptr) q_m += row<9>(in_.noise, k);
+  if (in_.noise != nullptr) q_m += row<9>(in_.noise, k / period);  // one draw per measurement
   row<9>(log_.q_measured, k) = q_m;
-  const Vec9 q_seen = row<9>(log_.q_measured, std::max(0, k - in_.delay));
+  const Vec9 q_seen = row<9>(log_.q_measured, std::max(0, k - in_.delay * period));
+  Vec8 reported;
+  if (drones_ != nullptr && drones_->reported(reported)) {  // OffboardController.estimate
+    predicted_ = cascade_.predict(reported);
+    has_predicted_ = true;
+  }
   estimator_.update(q_seen, has_predicted_ ? &predicted_ : nullptr);
   const Vec9* b = estimator_.disturbance ? &estimator_.b : nullptr;
   Vec3 F_seen;
@@ -123,6 +133,13 @@ bool Loop::tick(int k) {
                 in_force_control ? &contact : nullptr, tool_force, out_);
   predicted_ = out_.predicted_acceleration;
   has_predicted_ = true;
+  desired_ = desired;
+  command_ = out_.rotor_forces;
+  if (drones_ != nullptr) {
+    drones_->send(out_, cascade_.config().mixer);
+    command_ = drones_->step(q9, v9);
+    drones_->record(k);
+  }
   if (task_ != nullptr) {
     if (in_force_control) {
       log_.force_measured[k] = out_.contact_force.dot(task_->wall().n);
@@ -141,7 +158,7 @@ bool Loop::tick(int k) {
   row<4>(log_.attitude_desired, k) = out_.attitude_desired;
   row<2>(log_.thrusts, k) = out_.thrusts;
   row<6>(log_.torques, k) = out_.torques;
-  row<8>(log_.rotor_forces_commanded, k) = out_.rotor_forces;
+  row<8>(log_.rotor_forces_commanded, k) = command_;
   auto q_p_error = row<4>(log_.q_p_error, k);
   for (int j = 0; j < 4; ++j) q_p_error[j] = q9[Q_P[j]] - desired[j];
   row<2>(log_.drone_rates, k) = Vec2(v9[PHI1], v9[PHI2]);
@@ -160,7 +177,7 @@ bool Loop::advance(int k) {
         in_.external + static_cast<std::ptrdiff_t>(k) * 9);
     forces = &external;
   }
-  const auto failure = plant_.step(out_.rotor_forces, forces);
+  const auto failure = plant_.step(command_, forces);
   row<8>(log_.rotor_forces, k) = plant_.clipped;
   row<8>(log_.rotor_forces_applied, k) = plant_.applied;
   if (forces != nullptr)
@@ -175,6 +192,43 @@ bool Loop::advance(int k) {
   return true;
 }
 
+void Loop::held_tick(int k, const Vec9& q9, const Vec9& v9, Vec4 desired, double error) {
+  if (task_ != nullptr) {
+    desired = desired_;
+    error = std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
+                      (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
+  }
+  if (!plant_.walls().empty()) {
+    row<3>(log_.contact_force, k) = plant_.contact_force();
+    bool inside = false;
+    for (const Wall& wall : plant_.walls()) inside |= wall.penetration(q9.head<3>()) > 0.0;
+    log_.in_contact[k] = inside;
+    log_.force_desired[k] = log_.force_desired[k - 1];  // as the offboard saw them
+    log_.force_measured[k] = log_.force_measured[k - 1];
+  }
+  command_ = drones_->step(q9, v9);
+  drones_->record(k);
+  log_.t[k] = k * in_.dt;
+  row<9>(log_.q, k) = q9;
+  row<9>(log_.v, k) = v9;
+  row<9>(log_.q_measured, k) = row<9>(log_.q_measured, k - 1);
+  row<9>(log_.q_estimated, k) = row<9>(log_.q_estimated, k - 1);
+  row<9>(log_.v_estimated, k) = row<9>(log_.v_estimated, k - 1);
+  row<4>(log_.q_p_desired, k) = desired;
+  row<2>(log_.roll_desired, k) = out_.attitude_desired.tail<2>();
+  row<4>(log_.attitude_desired, k) = out_.attitude_desired;
+  row<2>(log_.thrusts, k) = out_.thrusts;
+  row<6>(log_.torques, k) = out_.torques;
+  row<8>(log_.rotor_forces_commanded, k) = command_;
+  auto q_p_error = row<4>(log_.q_p_error, k);
+  for (int j = 0; j < 4; ++j) q_p_error[j] = q9[Q_P[j]] - desired[j];
+  row<2>(log_.drone_rates, k) = Vec2(v9[PHI1], v9[PHI2]);
+  log_.loop_residual[k] = plant_.residual;
+  if (estimator_.disturbance)
+    row<9>(log_.disturbance_estimated, k) = row<9>(log_.disturbance_estimated, k - 1);
+  log_.effector_error[k] = error;
+}
+
 ActionStep Loop::act(int k, int count, const Vec8& action, bool residual, double force_max) {
   ActionStep step;
   step.k = k;
@@ -187,7 +241,7 @@ ActionStep Loop::act(int k, int count, const Vec8& action, bool residual, double
     const Vec8 forces = residual ? Vec8(command + action) : action;
     if (forces != command) {  // the policy's, not the cascade's
       command = forces;
-      out_.rotor_forces = forces;
+      out_.rotor_forces = command_ = forces;
       predicted_ = cascade_.predict(forces);
     }
     const bool advanced = advance(k);

@@ -10,6 +10,7 @@
 #include "control/cascade.hpp"
 #include "control/estimator.hpp"
 #include "control/interaction.hpp"
+#include "control/offboard.hpp"
 #include "world/plant.hpp"
 
 namespace flypar {
@@ -76,6 +77,10 @@ class Loop {
   // PythonEpisode.reward of period k (its row of the log complete).
   double reward(int k, double force_max) const;
   const LoopFailure& failure() const { return failure_; }
+  // The autopilot mode (flypar/control/offboard.py): the estimator and the cascade every
+  // drones->ticks() periods, the drones' autopilots every period. `drones` must outlive
+  // the loop; null: the direct mode.
+  void set_drones(Drones* drones) { drones_ = drones; }
   int last_tick() const { return n_; }  // the run's last tick (the push ends it early)
 
  private:
@@ -84,6 +89,8 @@ class Loop {
   bool out_of_bounds(int k, const Vec9& q9, const Vec4& desired, double& error);
   bool advance(int k);   // SimulationLoop.advance; false on a failure
   void last_row(int k);  // SimulationLoop.last_row
+  // SimulationLoop.tick between two outer periods: the offboard outputs held, the drones fly
+  void held_tick(int k, const Vec9& q9, const Vec9& v9, Vec4 desired, double error);
 
   Cascade& cascade_;
   Estimator& estimator_;
@@ -96,6 +103,9 @@ class Loop {
   Vec9 predicted_ = Vec9::Zero();
   bool has_predicted_ = false;
   ControlOutput out_;
+  Vec8 command_ = Vec8::Zero();  // what the plant is given: the cascade's, or the autopilots'
+  Drones* drones_ = nullptr;
+  Vec4 desired_ = Vec4::Zero();  // the last outer period's q_p^d (the push's between them)
   Vec4 rate_ = Vec4::Zero(), acceleration_ = Vec4::Zero();  // the last tick's q̇_p^d, q̈_p^d
   LoopFailure failure_;
 };
