@@ -20,7 +20,7 @@ from .control.cascade import (
 )
 from .control.estimator import EstimatorSettings
 from .control.interaction import PushPlan, push_wall
-from .control.offboard import Offboard
+from .control.offboard import Offboard, OffboardController
 from .control.presets import out_of_plane_settings
 from .control.trajectory import Trajectory, hold, square
 from .engine import CompiledController, CompiledEstimator, CompiledPlant
@@ -56,6 +56,7 @@ from .sim import (
     Vehicle,
     World,
     build_loop,
+    offboard_controller,
     simulate,
 )
 from .world.contact import Wall
@@ -78,6 +79,7 @@ __all__ = [
     "Autopilot",
     "AutopilotSettings",
     "Offboard",
+    "OffboardController",
     "Setpoint",
     "CascadeController",
     "CompiledController",
@@ -114,6 +116,7 @@ __all__ = [
     "TrajectoryError",
     "Wall",
     "build_loop",
+    "offboard_controller",
     "default_configuration",
     "force_capability",
     "hold",

@@ -214,7 +214,7 @@ def test_the_kernels_autopilot_loop_equals_the_reference(level, rate):
 def test_the_offboard_controller_runs_without_the_simulator():
     """OffboardController, driven from a loop of one's own (a plant, sensors, both autopilots
     stepped by hand), flies exactly what simulate() flies in the autopilot mode."""
-    from flypar.control.offboard import Drones, OffboardController
+    from flypar.control.offboard import Drones
     from flypar.control.trajectory import SQUARE_START, square
     from flypar.world.plant import Plant
     from flypar.world.sensors import Sensors, SensorSettings
@@ -226,7 +226,7 @@ def test_the_offboard_controller_runs_without_the_simulator():
     robot = flypar.load_robot(LAGGING)
     q0 = default_configuration()
     trajectory = square(q0[[1, 2, 5, 6]], 3.0, SQUARE_START)
-    controller = OffboardController.build(
+    controller = flypar.offboard_controller(
         robot, offboard, trajectory=trajectory, engine="python"
     )
     inertia = tuned_inertia(tick_terms(robot, q0, np.zeros(9)))

@@ -228,7 +228,7 @@ class OffboardController:
     trajectory : Trajectory, optional
         The desired q_p; without it, give each :meth:`update` its ``reference``.
 
-    Use :meth:`build` to make one from a robot and settings.
+    :func:`flypar.offboard_controller` makes one from a robot and settings.
     """
 
     def __init__(self, estimator, cascade, offboard: Offboard, trajectory=None) -> None:
@@ -241,40 +241,6 @@ class OffboardController:
         """The last cascade tick's :class:`~flypar.control.ControlOutput`."""
         self.setpoints: tuple[Setpoint, Setpoint] | None = None
         """The last setpoints sent."""
-
-    @classmethod
-    def build(
-        cls,
-        robot,
-        offboard: Offboard | None = None,
-        controller=None,
-        estimator=None,
-        sensors=None,
-        trajectory=None,
-        engine: str = "compiled",
-    ) -> OffboardController:
-        """The controller of ``robot`` (:class:`flypar.Robot`) at ``offboard``'s outer rate:
-        its cascade (``controller``: ControllerSettings, default the paper's), its estimator
-        (``estimator``: EstimatorSettings, tuned for ``sensors``: SensorSettings), in the
-        compiled engine or the Python reference."""
-        from dataclasses import replace as _replace
-
-        from ..engine import CompiledController, CompiledEstimator, check_engine
-        from ..world.sensors import SensorSettings
-        from .cascade import CascadeController, ControllerSettings
-        from .estimator import EstimatorSettings, StateEstimator
-
-        offboard = Offboard() if offboard is None else offboard
-        compiled = check_engine(engine) == "compiled"
-        period = offboard.ticks(1e-3) * 1e-3
-        settings = _replace(controller or ControllerSettings(), dt=period)
-        if offboard.attitude_feedforward is not None:
-            settings = _replace(settings, attitude_feedforward=offboard.attitude_feedforward)
-        cascade = (CompiledController if compiled else CascadeController)(robot, settings)
-        observer = (CompiledEstimator if compiled else StateEstimator)(
-            sensors or SensorSettings(), period, estimator or EstimatorSettings()
-        )
-        return cls(observer, cascade, offboard, trajectory)
 
     @property
     def disturbance(self) -> np.ndarray | None:

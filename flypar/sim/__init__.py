@@ -11,7 +11,17 @@ from ..errors import SimulationError
 from .log import LOG_COLUMNS
 from .loop import CompiledLoop, SimulationLoop
 from .options import SCENARIOS, SimulationOptions, check_noise
-from .parts import Follow, Push, Run, Square, Stabilise, Task, Vehicle, World
+from .parts import (
+    Follow,
+    Push,
+    Run,
+    Square,
+    Stabilise,
+    Task,
+    Vehicle,
+    World,
+    offboard_controller,
+)
 from .result import Result
 from .scenarios import build_loop, run_from, simulate
 from .summary import failure_cause, push_summary, rotor_name, summarize, summary_table
@@ -33,6 +43,7 @@ __all__ = [
     "Vehicle",
     "World",
     "build_loop",
+    "offboard_controller",
     "run_from",
     "check_noise",
     "failure_cause",

@@ -532,6 +532,42 @@ class Run:
         return kind(options, robot, different, plant, parts, trajectory, push_task, log, n)
 
 
+def offboard_controller(
+    robot: Robot | None = None,
+    offboard: Offboard | None = None,
+    controller: ControllerSettings | None = None,
+    estimator: EstimatorSettings | None = None,
+    sensors: SensorSettings | None = None,
+    trajectory=None,
+    engine: str = "compiled",
+) -> OffboardController:
+    """The offboard computer's controller, to drive from one's own loop (a ROS 2 node, a
+    MAVLink script): :class:`~flypar.control.offboard.OffboardController` of ``robot``
+    (default: docs/model.md's) at ``offboard``'s outer rate, with the cascade of
+    ``controller`` (default the paper's) and the estimator of ``estimator``, tuned for
+    ``sensors``, in the compiled engine or the Python reference. The simulated autopilot
+    mode builds the same object.
+
+    >>> import flypar
+    >>> controller = flypar.offboard_controller(trajectory=flypar.hold([0.0, 1.5, 1.0472, 1.0472]))
+    >>> first, second = controller.update(0.0, flypar.default_configuration())
+    >>> round(first.thrust, 2), first.level
+    (6.51, 'torque')
+    """
+    robot = load_robot() if robot is None else robot
+    offboard = Offboard() if offboard is None else offboard
+    compiled = check_engine(engine) == "compiled"
+    period = offboard.ticks(SimulationOptions.dt) * SimulationOptions.dt
+    settings = replace(controller or ControllerSettings(), dt=period)
+    if offboard.attitude_feedforward is not None:
+        settings = replace(settings, attitude_feedforward=offboard.attitude_feedforward)
+    cascade = (CompiledController if compiled else CascadeController)(robot, settings)
+    observer = (CompiledEstimator if compiled else StateEstimator)(
+        sensors or SensorSettings(), period, estimator or EstimatorSettings()
+    )
+    return OffboardController(observer, cascade, offboard, trajectory)
+
+
 def settings_differences(settings: ControllerSettings | None, estimator: EstimatorSettings) -> dict:
     """The controller's and the estimator's settings that differ from the defaults, by name
     (``perturbation_compensation`` and the disturbance estimation's switch are the summary's
@@ -557,4 +593,14 @@ def settings_differences(settings: ControllerSettings | None, estimator: Estimat
     return differs
 
 
-__all__ = ["Follow", "Push", "Run", "Square", "Stabilise", "Task", "Vehicle", "World"]
+__all__ = [
+    "Follow",
+    "Push",
+    "Run",
+    "Square",
+    "Stabilise",
+    "Task",
+    "Vehicle",
+    "World",
+    "offboard_controller",
+]
