@@ -3,9 +3,9 @@
 ``flypar square`` and ``flypar stabilise`` (alias ``stabilize``) run the paper's
 closed-loop experiments (§5.3, §5.2), print their summary and write the log and
 figures; ``flypar model`` prints the robot's summary and draws its default pose;
-``flypar urdf`` writes the URDF generated from parameters; ``flypar params`` and
-``flypar gains`` print complete TOML templates; ``flypar sweep`` runs Monte Carlo
-sweeps. Every subcommand takes ``--params FILE`` (robot parameters as TOML). Bad
+``flypar urdf`` writes the URDF generated from parameters; ``flypar params``,
+``flypar gains`` and ``flypar autopilot`` print complete TOML templates; ``flypar sweep``
+runs Monte Carlo sweeps. Every subcommand takes ``--params FILE`` (robot parameters as TOML). Bad
 input prints the subcommand's usage line and a message, and exits with status 2,
 before any simulation time is spent; a closed output pipe ends the command quietly.
 """
@@ -343,6 +343,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     (params, plant_params), gains = _robot_and_plant(args), _load_gains(args)
     disturbances = _disturbances(args)
     extra = {"t_e": args.te} if scenario == "square" else {}  # the others have no --te
+    offboard = _offboard(args)
+    if offboard is not None:
+        extra["offboard"] = offboard
     if scenario == "push":
         extra.update(_push_options(args))
     elif args.out_of_plane:  # its controller (with the gains asked for) and estimator
@@ -525,9 +528,79 @@ def _add_out_of_plane_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _outer_rate(text: str) -> float:
+    """An argparse type: an outer rate (Hz) that divides the 1 kHz control rate."""
+    from .control.autopilot import ticks_per_period
+    from .errors import ParameterError
+
+    rate = _positive(text)
+    try:
+        ticks_per_period("--outer-rate", rate, 1e-3)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc.reason}") from None
+    return rate
+
+
+def _add_autopilot_flags(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("the drones' own autopilots (docs/autopilot.md)")
+    group.add_argument(
+        "--autopilot",
+        nargs="?",
+        const=True,
+        metavar="FILE",
+        help="fly the drones with their own autopilots (PX4-like attitude and rate loops), "
+        "the cascade offboard at --outer-rate; FILE: the autopilots' settings as TOML "
+        "(flypar autopilot --template prints them)",
+    )
+    group.add_argument(
+        "--outer-rate",
+        type=_outer_rate,
+        metavar="HZ",
+        help="rate of the offboard estimator and cascade, and of the setpoints (Hz, default "
+        "250; it divides 1000: 250, 200, 125, 100, 50, ...), with --autopilot",
+    )
+    group.add_argument(
+        "--setpoints",
+        choices=("torque", "rates", "attitude"),  # flypar.control.autopilot.SETPOINT_LEVELS
+        help="what the drones are sent (default torque): thrust and torques; attitude, body "
+        "rates and thrust; or attitude and thrust alone (SET_ATTITUDE_TARGET), with --autopilot",
+    )
+
+
+def _offboard(args: argparse.Namespace):
+    """The autopilot mode of --autopilot, --outer-rate and --setpoints, or None."""
+    if not getattr(args, "autopilot", None):
+        for flag, value in (("--outer-rate", args.outer_rate), ("--setpoints", args.setpoints)):
+            if value is not None:
+                raise InputError(f"{flag} sets the autopilot mode: give --autopilot with it")
+        return None
+    from .control.autopilot import AutopilotSettings
+    from .control.offboard import Offboard
+
+    settings = AutopilotSettings()
+    if args.autopilot is not True:
+        settings = AutopilotSettings.load(args.autopilot)
+    return Offboard(
+        outer_rate=250.0 if args.outer_rate is None else args.outer_rate,
+        setpoints=args.setpoints or "torque",
+        autopilot=settings,
+    )
+
+
+def _cmd_autopilot(args: argparse.Namespace) -> int:
+    from .control.autopilot import AutopilotSettings
+
+    if args.template and args.autopilot:
+        raise InputError("--template prints the defaults: give --template or FILE, not both")
+    settings = AutopilotSettings.load(args.autopilot) if args.autopilot else AutopilotSettings()
+    print(settings.to_toml(comments=True), end="")
+    return 0
+
+
 def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     _add_params(parser)
     _add_gain_flags(parser)
+    _add_autopilot_flags(parser)
     if scenario == "square":
         parser.add_argument(
             "--te",
@@ -1018,6 +1091,13 @@ def _add_file_commands(command) -> None:
     )
     _add_params(p)
     p.add_argument("--template", action="store_true", help="print the defaults (excludes --params)")
+    p = command(
+        "autopilot",
+        _cmd_autopilot,
+        "print the drones' autopilot settings as TOML, with their units and sources",
+    )
+    p.add_argument("autopilot", nargs="?", metavar="FILE", help="settings to print (TOML)")
+    p.add_argument("--template", action="store_true", help="print the defaults (excludes FILE)")
     p = command("gains", _cmd_gains, "print the controller gains as TOML, with their units")
     _add_gain_flags(p)
     p.add_argument(

@@ -253,3 +253,28 @@ def test_an_autopilot_mode_that_does_not_fit_is_refused():
         flypar.Offboard(setpoints="thrust")
     with pytest.raises(ParameterError, match="outer_rate"):
         flypar.Offboard(outer_rate=120.0)  # 8.33 ticks of 1 ms
+
+
+def test_the_cli_flies_the_autopilot_mode_and_refuses_bad_rates(tmp_path, capsys):
+    from flypar.cli import main
+
+    out = tmp_path / "run"
+    code = main(
+        ["stabilise", "--autopilot", "--outer-rate", "100", "--setpoints", "attitude",
+         "--rotor-lag", "0.03", "--duration", "0.3", "--out", str(out), "--quiet"]
+    )  # fmt: skip
+    assert code == 0
+    assert "autopilots: attitude setpoints at 100 Hz" in capsys.readouterr().out
+    assert (out / "fig9_autopilot.png").exists()
+    with np.load(out / "log.npz") as log:
+        assert log["setpoint_attitude"].shape == (301, 2, 4)
+    with pytest.raises(SystemExit) as info:  # argparse's usage line and exit 2
+        main(["stabilise", "--autopilot", "--outer-rate", "400", "--out", str(tmp_path / "bad")])
+    assert info.value.code == 2
+    assert "nearest are 333.333 Hz and 500 Hz" in capsys.readouterr().err
+    assert main(["stabilise", "--setpoints", "rates", "--out", str(tmp_path / "bad")]) == 2
+    assert "give --autopilot with it" in capsys.readouterr().err
+    toml = tmp_path / "autopilot.toml"
+    assert main(["autopilot", "--template"]) == 0
+    toml.write_text(capsys.readouterr().out.replace("gyro_noise = 0.005", "gyro_noise = 0.01"))
+    assert AutopilotSettings.load(toml).gyro_noise == 0.01

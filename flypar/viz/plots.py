@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..control.trajectory_template import moves
-from ..robot.model import PHI1, PHI2
+from ..robot.model import PHI1, PHI2, THETA
 
 if TYPE_CHECKING:
     import matplotlib.axes
@@ -380,6 +380,53 @@ def figure_rotor_forces(result):
     return fig
 
 
+def _rpy_of_quaternions(quaternions: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (n, 3) (rad) of unit quaternions (n, 4) (w, x, y, z), R = Rz Ry Rx."""
+    w, x, y, z = quaternions.T
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=1)
+
+
+def figure_autopilot(result):
+    """The autopilot mode: each drone's attitude setpoint against the attitude it achieved
+    (roll and pitch, deg), and its autopilot's roll-rate setpoint against its filtered gyro."""
+    fig, axes = _figure(nrows=3, figsize=(9, 7), sharex=True)
+    t, log = result.t, result.autopilot
+    level = (result.summary or {}).get("autopilot", {}) or {}
+    for i, color in ((0, "tab:blue"), (1, "tab:green")):
+        rpy = _rpy_of_quaternions(log["setpoint_attitude"][:, i])
+        achieved = result.q[:, [PHI1 + i, THETA]]
+        for ax, sp, got, name in (
+            (axes[0], rpy[:, 0], achieved[:, 0], "roll"),
+            (axes[1], rpy[:, 1], achieved[:, 1], "pitch"),
+        ):
+            ax.plot(t, np.degrees(sp), "--", color=color, lw=1.1, label=f"drone {i + 1} setpoint")
+            ax.plot(t, np.degrees(got), "-", color=color, lw=0.9, label=f"drone {i + 1} {name}")
+            ax.set_ylabel(f"{name} (deg)")
+        axes[2].plot(
+            t, log["autopilot_rate_setpoint"][:, i, 0], "--", color=color, lw=1.0,
+            label=f"drone {i + 1} roll-rate setpoint",
+        )  # fmt: skip
+        axes[2].plot(
+            t, log["autopilot_rates"][:, i, 0], "-", color=color, lw=0.7,
+            label=f"drone {i + 1} gyro (filtered)",
+        )  # fmt: skip
+    axes[2].set_ylabel("roll rate (rad/s)")
+    axes[2].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncols=2, loc="upper right")
+    what = level.get("setpoints", "")
+    rate = level.get("outer_rate_hz")
+    title = "the drones' attitude: setpoint and achieved"
+    if rate is not None:
+        title += f" ({what} setpoints at {rate:g} Hz)"
+    axes[0].set_title(title, fontsize=10)
+    return fig
+
+
 def result_figures(
     result, out: str | Path, formats: tuple[str, ...] = ("png",), dpi: int = 120
 ) -> dict[str, Path]:
@@ -399,6 +446,8 @@ def result_figures(
         }
     elif _moves(result):
         makers |= {"fig7_path": figure_path, "fig8_error_vs_rate": figure_error_vs_rate}
+    if result.autopilot is not None:
+        makers["fig9_autopilot"] = figure_autopilot
     paths = {}
     diverged = (result.summary or {}).get("diverged")
     for name, make in makers.items():
