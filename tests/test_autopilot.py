@@ -278,3 +278,45 @@ def test_the_cli_flies_the_autopilot_mode_and_refuses_bad_rates(tmp_path, capsys
     assert main(["autopilot", "--template"]) == 0
     toml.write_text(capsys.readouterr().out.replace("gyro_noise = 0.005", "gyro_noise = 0.01"))
     assert AutopilotSettings.load(toml).gyro_noise == 0.01
+
+
+# -- the numbers: the square (t_e = 3 s, noise ±1e-3, seed 0), rotors of 30 ms known, gyros on --
+def _autopilot_square(rate, level="torque", **options):
+    offboard = flypar.Offboard(outer_rate=rate, setpoints=level)
+    result = flypar.simulate("square", params=LAGGING, offboard=offboard, **options)
+    return result.summary["effector_error_mm"]["rms"]
+
+
+@pytest.mark.parametrize("rate, bound", [(250.0, 2.0), (100.0, 3.0), (50.0, 6.0)])
+def test_the_square_on_autopilots_at_each_outer_rate(rate, bound):
+    """Torque setpoints (the default level): ≤ 2, 3 and 6 mm at 250, 100 and 50 Hz (measured
+    1.0, 1.5 and 1.6 mm); the direct mode at 1 kHz gives 1.2 mm with these rotors."""
+    assert _autopilot_square(rate) <= bound
+
+
+def test_attitude_and_thrust_alone_fly_the_square():
+    """SET_ATTITUDE_TARGET's attitude and thrust and nothing else, at 100 Hz: the chain's load
+    torque is held by the autopilots' integrals alone, ≤ 10 mm (measured 6.2)."""
+    assert _autopilot_square(100.0, "attitude") <= 10.0
+
+
+@pytest.mark.parametrize("factor", [0.9, 1.1])
+def test_a_plant_ten_percent_off_its_model_on_autopilots(factor):
+    """Tool, drones and links 10 % lighter or heavier than the model, at 100 Hz: ≤ 4 mm
+    (measured 2.8 and 1.6)."""
+    p = LAGGING
+    plant = flypar.RobotParams(
+        rotor_time_constant=0.03,
+        effector_mass=p.effector_mass * factor,
+        drone_mass=p.drone_mass * factor,
+        link_mass=p.link_mass * factor,
+    )
+    assert _autopilot_square(100.0, plant_params=plant) <= 4.0
+
+
+def test_the_push_on_autopilots():
+    """The push (2 N on the block) with torque setpoints at 250 Hz: force error RMS ≤ 0.2 N
+    (measured 0.06) and the contact never lost."""
+    result = flypar.simulate("push", params=LAGGING, offboard=flypar.Offboard(outer_rate=250.0))
+    assert result.summary["normal_force_error_N"]["rms"] <= 0.2
+    assert result.summary["contact_losses"]["count"] == 0
