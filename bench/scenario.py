@@ -1,7 +1,8 @@
 """Wall time and real-time factor of the whole default square, logging on as in the CLI.
 
 Both engines side by side: the compiled one (the whole loop in the kernel) and the Python
-reference. With ``--profile`` it also prints where the compiled run's time goes
+reference; and the compiled autopilot mode (torque setpoints at 250 Hz, rotors of 30 ms:
+docs/autopilot.md). With ``--profile`` it also prints where the compiled run's time goes
 (cProfile, by own time: what is left in Python).
 
     python bench/scenario.py [--te 3] [--duration S] [--repeats N] [--profile] [--out DIR]
@@ -35,13 +36,15 @@ def profile(duration: float, top: int = 15, engine: str = "compiled") -> str:
     return text.getvalue()
 
 
-def time_runs(engine: str, robot, t_e: float, duration, repeats: int) -> dict:
+def time_runs(engine: str, robot, t_e: float, duration, repeats: int, **options) -> dict:
     """Wall times of ``repeats`` runs of the square on ``engine``; the best one's figures."""
-    flypar.simulate("square", t_e=t_e, duration=0.05, robot=robot, engine=engine)  # warm-up
+    flypar.simulate("square", t_e=t_e, duration=0.05, robot=robot, engine=engine, **options)
     walls = []
     for _ in range(repeats):
         start = time.perf_counter_ns()
-        result = flypar.simulate("square", t_e=t_e, duration=duration, robot=robot, engine=engine)
+        result = flypar.simulate(
+            "square", t_e=t_e, duration=duration, robot=robot, engine=engine, **options
+        )
         walls.append((time.perf_counter_ns() - start) / 1e9)
     best, simulated = min(walls), float(result.t[-1])
     return {
@@ -65,9 +68,13 @@ def run(
 ) -> dict:
     """Run the square with logging (as ``flypar square``) on both engines; keep the best."""
     robot = flypar.load_robot()
+    lagging = flypar.load_robot(flypar.RobotParams(rotor_time_constant=0.03))
     engines = {
         "compiled": time_runs("compiled", robot, t_e, duration, repeats),
         "python": time_runs("python", robot, t_e, duration, python_repeats),
+        "compiled, autopilots at 250 Hz": time_runs(
+            "compiled", lagging, t_e, duration, repeats, offboard=flypar.Offboard(250.0)
+        ),
     }
     figures = {
         "t_e_s": t_e,
@@ -82,7 +89,7 @@ def run(
     if not quiet:
         print(
             f"square, t_e = {t_e:g} s, {figures['simulated_s']:g} s simulated, full log; "
-            "target: compiled real-time factor ≥ 25"
+            "target: compiled real-time factor ≥ 25 (direct and autopilot modes)"
         )
         rows = [
             (

@@ -290,7 +290,7 @@ def _autopilot_square(rate, level="torque", **options):
 @pytest.mark.parametrize("rate, bound", [(250.0, 2.0), (100.0, 3.0), (50.0, 6.0)])
 def test_the_square_on_autopilots_at_each_outer_rate(rate, bound):
     """Torque setpoints (the default level): ≤ 2, 3 and 6 mm at 250, 100 and 50 Hz (measured
-    1.0, 1.5 and 1.6 mm); the direct mode at 1 kHz gives 1.2 mm with these rotors."""
+    1.02, 1.48 and 1.56 mm); the direct mode at 1 kHz gives 1.2 mm with these rotors."""
     assert _autopilot_square(rate) <= bound
 
 

@@ -403,7 +403,14 @@ def _python_blocks(path: Path) -> list[str]:
 
 @pytest.mark.parametrize(
     "doc",
-    ["README.md", "docs/custom.md", "docs/robustness.md", "docs/interaction.md", "docs/engine.md"],
+    [
+        "README.md",
+        "docs/custom.md",
+        "docs/robustness.md",
+        "docs/interaction.md",
+        "docs/engine.md",
+        "docs/autopilot.md",
+    ],
 )
 def test_documented_snippets_run(doc, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
