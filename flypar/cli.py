@@ -83,8 +83,9 @@ def _cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bounded(convert, lowest: float, inclusive: bool, what: str):
-    """An argparse type: ``convert`` the text, then require it ≥ (or >) ``lowest`` and finite."""
+def _bounded(convert, lowest: float, inclusive: bool, what: str, highest: float = float("inf")):
+    """An argparse type: ``convert`` the text, then require it ≥ (or >) ``lowest``, finite
+    and at most ``highest``."""
 
     def parse(text: str):
         try:
@@ -93,7 +94,7 @@ def _bounded(convert, lowest: float, inclusive: bool, what: str):
             kind = "an integer" if convert is int else "a number"
             raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
         above = value >= lowest if inclusive else value > lowest
-        if not (above and value < float("inf")):
+        if not (above and value < float("inf") and value <= highest):
             raise argparse.ArgumentTypeError(f"{text!r} must be {what}")
         return value
 
@@ -346,6 +347,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     offboard = _offboard(args)
     if offboard is not None:
         extra["offboard"] = offboard
+    if args.mocap_rate is not None or args.mocap_latency is not None:
+        from .world.sensors import ENCODER_COUNTS, SensorSettings
+
+        if args.mocap_rate is None:
+            raise InputError("--mocap-latency is the motion capture's: give --mocap-rate with it")
+        extra["sensors"] = SensorSettings(
+            noise=args.noise,
+            encoder_counts=None if args.noise == 0 else ENCODER_COUNTS,
+            seed=args.seed,
+            mocap_rate=args.mocap_rate,
+            mocap_latency=args.mocap_latency or 0.0,
+        )
     if scenario == "push":
         extra.update(_push_options(args))
     elif args.out_of_plane:  # its controller (with the gains asked for) and estimator
@@ -564,6 +577,21 @@ def _add_autopilot_flags(parser: argparse.ArgumentParser) -> None:
         choices=("torque", "rates", "attitude"),  # flypar.control.autopilot.SETPOINT_LEVELS
         help="what the drones are sent (default torque): thrust and torques; attitude, body "
         "rates and thrust; or attitude and thrust alone (SET_ATTITUDE_TARGET), with --autopilot",
+    )
+    group.add_argument(
+        "--mocap-rate",
+        type=_bounded(float, 0.0, False, "a rate in Hz > 0, at most 1000", 1000.0),
+        metavar="HZ",
+        help="measure the tool's, the links' and the drones' poses by a motion capture at "
+        "this rate (Hz), q21 by the encoders every millisecond (default: every coordinate "
+        "every control period)",
+    )
+    group.add_argument(
+        "--mocap-latency",
+        type=_bounded(float, 0.0, True, "a time in s >= 0, at most 0.1", 0.1),
+        metavar="S",
+        help="age of a motion-capture sample when the estimator gets it (s, default 0), "
+        "with --mocap-rate",
     )
 
 

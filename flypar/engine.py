@@ -400,14 +400,22 @@ class CompiledEstimator:
         self.kernel.reset(as_vector(q9, 9, "q9"), v9)
 
     def update(
-        self, measured_q9: ArrayLike, acceleration: ArrayLike | None = None
+        self,
+        measured_q9: ArrayLike,
+        acceleration: ArrayLike | None = None,
+        fresh: ArrayLike | None = None,
+        age: ArrayLike | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Fuse one measurement; ``acceleration`` (9,) is the model's q̈9 since the last one."""
+        """Fuse one measurement; ``acceleration`` (9,) is the model's q̈9 since the last one;
+        ``fresh`` and ``age`` as the reference's (which coordinates are new, how old)."""
+        mask = None if fresh is None else np.asarray(fresh, dtype=float)
         try:  # the kernel takes float arrays of the right shapes, and refuses NaN
-            return self.kernel.update(measured_q9, acceleration)
+            return self.kernel.update(measured_q9, acceleration, mask, age)
         except (TypeError, ValueError):  # name what is wrong, or convert (lists, ints)
             a = None if acceleration is None else as_vector(acceleration, 9, "acceleration")
-            return self.kernel.update(as_vector(measured_q9, 9, "measured_q9"), a)
+            mask = None if fresh is None else as_vector(mask, 9, "fresh")
+            age = None if age is None else as_vector(age, 9, "age")
+            return self.kernel.update(as_vector(measured_q9, 9, "measured_q9"), a, mask, age)
 
 
 class _LagState:

@@ -112,9 +112,20 @@ def measurement_std(sensor: SensorSettings) -> np.ndarray:
     std = np.full(9, sensor.noise / np.sqrt(3.0))
     if sensor.encoder_counts is not None:
         step = 2.0 * np.pi / sensor.encoder_counts
-        for k in (Q21, PHI1, PHI2):
+        # the drones' rolls are φ plus an encoder's angle, unless the motion capture has them
+        for k in (Q21,) if sensor.mocap_rate is not None else (Q21, PHI1, PHI2):
             std[k] = np.hypot(std[k], step / np.sqrt(12.0))
     return std
+
+
+def sample_periods(sensor: SensorSettings, dt: float) -> np.ndarray:
+    """Each coordinate's measurement period (9,) (s): ``dt``, or for the coordinates of a
+    motion capture (every one but q21) its period ``1 / mocap_rate`` when that is longer."""
+    periods = np.full(9, float(dt))
+    if sensor.mocap_rate is not None:
+        periods[:] = max(float(dt), 1.0 / sensor.mocap_rate)
+        periods[Q21] = dt
+    return periods
 
 
 def steady_state_gain(dt: float, measurement_std: float, process_std: float) -> np.ndarray:
@@ -253,6 +264,8 @@ class StateEstimator:
         self.settings = EstimatorSettings() if settings is None else settings
         self.dt = dt
         self.measurement_std = std = measurement_std(sensor)
+        self.sample_periods = periods = sample_periods(sensor, dt)
+        """(9,) each coordinate's measurement period (s): ``dt``, or the motion capture's."""
         s = self.settings
         self.disturbance_gain: np.ndarray | None = None
         self.disturbance_noise: np.ndarray | None = None
@@ -265,7 +278,7 @@ class StateEstimator:
                 rates = np.array(
                     [
                         noise_scaled_disturbance_noise(
-                            dt,
+                            periods[k],
                             std[k],
                             design[k],
                             s.process_noise[k],
@@ -278,13 +291,17 @@ class StateEstimator:
             self.disturbance_noise = rates
             gains = np.array(
                 [
-                    steady_state_gain_with_disturbance(dt, std[k], s.process_noise[k], rates[k])
+                    steady_state_gain_with_disturbance(
+                        periods[k], std[k], s.process_noise[k], rates[k]
+                    )
                     for k in range(9)
                 ]
             )
             self.disturbance_gain = gains[:, 2]
         else:  # the two-state filter, (q, q̇)
-            gains = np.array([steady_state_gain(dt, std[k], s.process_noise[k]) for k in range(9)])
+            gains = np.array(
+                [steady_state_gain(periods[k], std[k], s.process_noise[k]) for k in range(9)]
+            )
         self.position_gain, self.velocity_gain = gains[:, 0], gains[:, 1]
         self.q = np.zeros(9)
         self.v = np.zeros(9)
@@ -302,9 +319,19 @@ class StateEstimator:
         self._started = True
 
     def update(
-        self, measured_q9: np.ndarray, acceleration: np.ndarray | None = None
+        self,
+        measured_q9: np.ndarray,
+        acceleration: np.ndarray | None = None,
+        fresh: np.ndarray | None = None,
+        age: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Fuse one measurement; ``acceleration`` (9,) is the model's q̈9 since the last one."""
+        """Fuse one measurement; ``acceleration`` (9,) is the model's q̈9 since the last one.
+
+        ``fresh`` (9,) bool says which coordinates the measurement carries anew (``None``:
+        all); the others are predicted only. ``age`` (9,) (s) is how old each fresh one is
+        (a motion capture's latency): it is compared with the prediction taken that far back,
+        ``q − age q̇ + age² q̈ / 2``, and the correction applied now (``None``: 0).
+        """
         if not self._started:
             self.reset(measured_q9)
             return self.q.copy(), self.v.copy()
@@ -314,7 +341,12 @@ class StateEstimator:
             a = a + self.b
         q_prior = self.q + dt * self.v + 0.5 * dt * dt * a
         v_prior = self.v + dt * a
-        innovation = measured_q9 - q_prior
+        if age is None:
+            innovation = measured_q9 - q_prior
+        else:  # the prior as it was when the measurement was taken
+            innovation = measured_q9 - (q_prior - age * v_prior + 0.5 * age * age * a)
+        if fresh is not None:
+            innovation = np.where(fresh, innovation, 0.0)
         self.q = q_prior + self.position_gain * innovation
         self.v = v_prior + self.velocity_gain * innovation
         if self.disturbance_gain is not None:

@@ -249,14 +249,16 @@ class OffboardController:
         return e.b if e.disturbance_gain is not None else None
 
     def estimate(
-        self, q9_measured: np.ndarray, reported_forces: np.ndarray | None = None
+        self, q9_measured: np.ndarray, reported_forces=None, fresh=None, age=None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Fuse one measurement of q9 (9,); ``reported_forces`` (8,) (N) are the rotor forces
         the autopilots applied over the last period (their telemetry), the estimator's
-        prediction instead of the cascade's own command. Returns (q9, v9) estimated."""
+        prediction instead of the cascade's own command; ``fresh`` (9,) bool and ``age``
+        (9,) (s): which coordinates are new and how old (:meth:`StateEstimator.update
+        <flypar.control.estimator.StateEstimator.update>`). Returns (q9, v9) estimated."""
         if reported_forces is not None:
             self.estimator.predicted = self.cascade.predict(reported_forces)
-        return self.estimator.update(q9_measured, self.estimator.predicted)
+        return self.estimator.update(q9_measured, self.estimator.predicted, fresh, age)
 
     def control(self, reference, contact=None, tool_force=None) -> tuple[Setpoint, Setpoint]:
         """The cascade's tick at the last estimate, towards ``reference`` (q_p^d, q̇_p^d, q̈_p^d)
@@ -272,13 +274,27 @@ class OffboardController:
         return self.setpoints
 
     def update(
-        self, t: float, q9_measured, reference=None, reported_forces=None
+        self, t: float, q9_measured, reference=None, reported_forces=None, measured_at=None
     ) -> tuple[Setpoint, Setpoint]:
         """One outer period at time ``t`` (s): :meth:`estimate`, then :meth:`control` towards
-        ``reference`` (default: the trajectory at ``t``). Returns both drones' setpoints."""
+        ``reference`` (default: the trajectory at ``t``). Returns both drones' setpoints.
+
+        ``measured_at`` (9,) (s) timestamps each coordinate of ``q9_measured``: when it was
+        taken (a motion capture's sample: its capture time), NaN for a coordinate with
+        nothing new since the last update; ``None``: every coordinate taken at ``t``.
+        """
         from ..validation import as_vector
 
         q9_measured = as_vector(q9_measured, 9, "q9_measured")
+        fresh = age = None
+        if measured_at is not None:
+            stamps = np.asarray(measured_at, dtype=float)
+            if stamps.shape != (9,) or np.any(stamps[np.isfinite(stamps)] > t + 1e-12):
+                raise ParameterError(
+                    "measured_at", measured_at, "must be 9 times (s) at or before t, NaN: none"
+                )
+            fresh = np.isfinite(stamps)
+            age = np.where(fresh, t - np.where(fresh, stamps, t), 0.0)
         if reported_forces is not None:
             reported_forces = as_vector(reported_forces, 8, "reported_forces")
         if reference is None:
@@ -287,5 +303,5 @@ class OffboardController:
                     "reference", None, "give the reference (q_p^d, q̇_p^d, q̈_p^d), or a trajectory"
                 )
             reference = self.trajectory(t)
-        self.estimate(q9_measured, reported_forces)
+        self.estimate(q9_measured, reported_forces, fresh, age)
         return self.control(reference)

@@ -299,13 +299,19 @@ NB_MODULE(_kernel, m) {
       .def("reset", &Estimator::reset)
       .def(
           "update",
-          [](Estimator& e, const Vec9& measured, const std::optional<Vec9>& acceleration) {
+          [](Estimator& e, const Vec9& measured, const std::optional<Vec9>& acceleration,
+             const std::optional<Vec9>& fresh, const std::optional<Vec9>& age) {
             require_finite(measured, "measured_q9");
             require_finite(acceleration, "acceleration");
-            e.update(measured, acceleration ? &*acceleration : nullptr);
+            bool mask[9];
+            if (fresh)
+              for (int k = 0; k < 9; ++k) mask[k] = (*fresh)[k] != 0.0;
+            e.update(measured, acceleration ? &*acceleration : nullptr, fresh ? mask : nullptr,
+                     age ? &*age : nullptr);
             return std::make_tuple(e.q, e.v);
           },
-          "measured"_a, "acceleration"_a.none() = nb::none())
+          "measured"_a, "acceleration"_a.none() = nb::none(), "fresh"_a.none() = nb::none(),
+          "age"_a.none() = nb::none())
       .def_ro("q", &Estimator::q)
       .def_ro("v", &Estimator::v)
       .def_ro("b", &Estimator::b)
@@ -538,6 +544,32 @@ NB_MODULE(_kernel, m) {
           },
           "first"_a, "second"_a, "level"_a, "ticks"_a, "lead"_a.none(), "gyro_bias"_a,
           "gyro_noise"_a, "draws_first"_a, "draws_second"_a, "log"_a)
+      .def(
+          "set_mocap",
+          [](LoopHolder& h, nb::ndarray<int64_t, nb::numpy, nb::c_contig> taken,
+             nb::ndarray<int64_t, nb::numpy, nb::c_contig> fresh, std::optional<Array> noise) {
+            const int rows = h.loop->last_tick() + 1;
+            if (fresh.size() != static_cast<size_t>(rows))
+              throw std::invalid_argument("set_mocap: one entry of `fresh` per tick");
+            int64_t uses = 0, newest = -1;
+            for (int k = 0; k < rows; ++k)
+              if (fresh.data()[k] >= 0) {
+                ++uses;
+                newest = std::max(newest, fresh.data()[k]);
+              }
+            if (newest >= static_cast<int64_t>(taken.size()))
+              throw std::invalid_argument("set_mocap: a sample that is not taken");
+            for (int64_t m = 0; m <= newest; ++m)
+              if (taken.data()[m] < 0 || taken.data()[m] >= rows)
+                throw std::invalid_argument("set_mocap: a sample taken outside the run");
+            if (noise && noise->size() < static_cast<size_t>(9 * uses))
+              throw std::invalid_argument("set_mocap: one noise row (9) per sample used");
+            h.keep.append(nb::cast(taken));
+            h.keep.append(nb::cast(fresh));
+            if (noise) h.keep.append(nb::cast(*noise));
+            h.loop->set_mocap(taken.data(), fresh.data(), noise ? noise->data() : nullptr);
+          },
+          "taken"_a, "fresh"_a, "noise"_a.none())
       .def("start", [](LoopHolder& h) { return h.loop->start(); })
       .def(
           "act",

@@ -28,12 +28,12 @@ from ..errors import (
     SimulationError,
 )
 from ..robot.kinematics import SINGULARITY_THRESHOLD
-from ..robot.model import PHI1, PHI2, Q_P
+from ..robot.model import PHI1, PHI2, Q21, Q_P
 from ..robot.params import RobotParams
 from ..robot.robot import Robot
 from ..world.contact import Wall
 from ..world.disturbances import Disturbances, Wind, external_forces
-from ..world.sensors import Sensors
+from ..world.sensors import MOCAP_COORDINATES, Sensors
 from .log import AUTOPILOT_COLUMNS, LOG_COLUMNS
 from .options import SimulationOptions
 from .result import Result
@@ -76,13 +76,37 @@ class _Loop:
         """This tick's (q_p^d, q̇_p^d, q̈_p^d), each (4,)."""
         self.tool_force: np.ndarray | None = None
         """The force sensor's reading (3,) of this tick (None without walls or sensor)."""
+        self.mocap: tuple[np.ndarray, np.ndarray] | None = None
+        """The motion capture's schedule (:func:`flypar.world.sensors.mocap_schedule`), or
+        None: every coordinate measured every tick."""
+        self.mocap_value = np.zeros(9)
+        self.dt = 1e-3
 
-    def measure(self, q9: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The measurement of this tick, and the one the controller sees (after the delay;
-        the first measurement until there is one that old)."""
+    def measure(self, q9: np.ndarray, k: int = 0, log: dict | None = None):
+        """The measurement of tick ``k``, and the one the controller sees (after the delay;
+        the first measurement until there is one that old), and which coordinates are new
+        and how old they are (``None, None``: all, taken now).
+
+        With a motion capture (:attr:`mocap`: its schedule) its coordinates hold its last
+        sample received, taken at the tick the schedule says (the log's true q9 then), and
+        only the encoders' q21 is new at every tick.
+        """
         q_m = self.sensor.measure(q9)
-        self.measurements.append(q_m)
-        return q_m, self.measurements[0]
+        if self.mocap is None:
+            self.measurements.append(q_m)
+            return q_m, self.measurements[0], None, None
+        taken, fresh = self.mocap
+        m = fresh[k]
+        new = np.zeros(9, dtype=bool)
+        new[Q21] = True
+        age = np.zeros(9)
+        if m >= 0:
+            pose = q9 if taken[m] == k else log["q"][taken[m]]
+            self.mocap_value = self.sensor.mocap_sample(pose)
+            new[list(MOCAP_COORDINATES)] = True
+            age[list(MOCAP_COORDINATES)] = (k - taken[m]) * self.dt
+        q_m[list(MOCAP_COORDINATES)] = self.mocap_value[list(MOCAP_COORDINATES)]
+        return q_m, q_m, new, age
 
 
 #: Ticks the compiled loop runs per call into the kernel (the progress bar's step).
@@ -219,11 +243,11 @@ class SimulationLoop:
         else:
             observer = loop.observer
             offboard = loop.offboard
-            q_m, q_seen = loop.measure(q9)
+            q_m, q_seen, new, age = loop.measure(q9, k, log)
             if offboard is None:
-                q_e, v_e = observer.update(q_seen, observer.predicted)
+                q_e, v_e = observer.update(q_seen, observer.predicted, new, age)
             else:  # the offboard computer: what the autopilots applied, as they report it
-                q_e, v_e = offboard.estimate(q_seen, drones.reported_forces())
+                q_e, v_e = offboard.estimate(q_seen, drones.reported_forces(), new, age)
             b = observer.b if observer.disturbance_gain is not None else None
             contact = None
             if loop.walls:
@@ -455,6 +479,14 @@ class CompiledLoop(SimulationLoop):
         )
         if parts.drones is not None:
             self._set_drones(parts.drones, n)
+        if parts.mocap is not None:  # Sensors.mocap_sample's stream, one row per sample used
+            taken, fresh = parts.mocap
+            mocap_noise = None
+            if settings.noise > 0.0:
+                mocap_noise = np.random.default_rng([settings.seed, 0x4D4F4341]).uniform(
+                    -settings.noise, settings.noise, (int(np.count_nonzero(fresh >= 0)), 9)
+                )
+            self._kernel.set_mocap(taken, fresh, mocap_noise)
 
     def _set_drones(self, drones, n: int) -> None:
         """The autopilot mode in the kernel: the autopilots (compiled), their gyros' draws."""

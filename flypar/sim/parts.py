@@ -52,7 +52,7 @@ from ..robot.robot import Robot, load_robot
 from ..world.contact import Wall, check_walls
 from ..world.disturbances import Disturbances, drone_wind
 from ..world.plant import Plant
-from ..world.sensors import Sensors, SensorSettings
+from ..world.sensors import Sensors, SensorSettings, mocap_schedule
 from .checks import (
     check_clearance,
     check_flyable,
@@ -358,6 +358,11 @@ class Run:
         check_noise(self.sensors.noise)
         check_seed(self.sensors.seed)
         check_bound(self.divergence_bound)
+        if self.sensors.mocap_rate is not None and self.world.disturbances.measurement_delay:
+            raise InputError(
+                "a motion capture has its own latency (SensorSettings.mocap_latency): give it "
+                "or a measurement_delay, not both"
+            )
         if isinstance(self.task, Push) and self.vehicle.custom:
             raise InputError(
                 "the push needs flypar's force/position control: a controller of one's own "
@@ -518,6 +523,13 @@ class Run:
                 parts.observer, controller, self.vehicle.offboard, trajectory
             )
         n = int(round(options.duration / options.dt))
+        sensing = self.sensors
+        if sensing.mocap_rate is not None:  # the motion capture's samples, taken and received
+            period = 1 if drones is None else drones.ticks
+            parts.mocap = mocap_schedule(
+                sensing.mocap_rate, sensing.mocap_latency, options.dt, n, period
+            )
+            parts.dt = options.dt
         different = None if plant_robot is robot else plant_robot.params
         # the whole loop in the kernel when every part is compiled and no policy acts in it
         in_kernel = (

@@ -19,10 +19,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..robot.model import PHI, PHI1, PHI2, Q21
+from ..robot.model import PHI, PHI1, PHI2, PSI, Q21, THETA, X, Y, Z
 
 #: Default encoder resolution (counts per turn).
 ENCODER_COUNTS = 2**14
+#: Highest motion-capture rate (Hz): the control rate.
+MOCAP_RATE_MAX = 1000.0
+#: Longest motion-capture latency accepted (s).
+MOCAP_LATENCY_MAX = 0.1
+#: The coordinates of q9 the motion capture measures (all but q21: the encoders').
+MOCAP_COORDINATES = (X, Y, Z, PSI, THETA, PHI, PHI1, PHI2)
 
 
 @dataclass(frozen=True)
@@ -40,8 +46,39 @@ class SensorSettings:
     without it the controller estimates that force from its disturbance estimate."""
     force_noise: float = 0.05
     """Half-width of the uniform noise of the force sensor on each axis (N)."""
+    mocap_rate: float | None = None
+    """Rate (Hz) of a motion capture that measures the tool's, the links' and the drones'
+    poses (every coordinate of q9 but q21, which the joint encoders measure every control
+    period); ``None``: every coordinate is measured every control period (the default)."""
+    mocap_latency: float = 0.0
+    """Age (s) of a motion-capture sample when the estimator receives it (the capture's
+    processing and its link), with ``mocap_rate``."""
 
     def __post_init__(self) -> None:
+        if self.mocap_rate is not None and (
+            isinstance(self.mocap_rate, bool)
+            or not isinstance(self.mocap_rate, (int, float))
+            or not (np.isfinite(self.mocap_rate) and 0.0 < self.mocap_rate <= MOCAP_RATE_MAX)
+        ):
+            raise InputError(
+                f"mocap_rate must be a rate in (0, {MOCAP_RATE_MAX:g}] Hz or None, "
+                f"got {self.mocap_rate!r}"
+            )
+        if (
+            isinstance(self.mocap_latency, bool)
+            or not isinstance(self.mocap_latency, (int, float))
+            or not (np.isfinite(self.mocap_latency) and 0.0 <= self.mocap_latency)
+        ):
+            raise InputError(
+                f"mocap_latency must be a non-negative time (s), got {self.mocap_latency!r}"
+            )
+        if self.mocap_latency > MOCAP_LATENCY_MAX:
+            raise InputError(
+                f"mocap_latency = {self.mocap_latency:g} s: at most {MOCAP_LATENCY_MAX:g} s "
+                "(milliseconds given for seconds?)"
+            )
+        if self.mocap_latency > 0.0 and self.mocap_rate is None:
+            raise InputError("mocap_latency is the motion capture's: give mocap_rate with it")
         if not isinstance(self.force_sensor, bool):
             raise InputError(f"force_sensor must be True or False, got {self.force_sensor!r}")
         if not (
@@ -69,6 +106,15 @@ class Sensors:
         self.settings = settings
         self._rng = np.random.default_rng(settings.seed)
         self._force_rng = np.random.default_rng([settings.seed, 0x464F5243])
+        self._mocap_rng = np.random.default_rng([settings.seed, 0x4D4F4341])
+
+    def mocap_sample(self, q9_true: np.ndarray) -> np.ndarray:
+        """One motion-capture sample (9,) of the pose ``q9_true`` (9,): uniform noise on every
+        coordinate (its q21 is not used), from the capture's own seeded stream."""
+        q9 = np.array(q9_true, dtype=float)
+        if self.settings.noise > 0.0:
+            q9 += self._mocap_rng.uniform(-self.settings.noise, self.settings.noise, 9)
+        return q9
 
     def measure_force(self, force_true: np.ndarray) -> np.ndarray:
         """One reading (3,) of the force sensor at the tool (N, world frame)."""
@@ -92,3 +138,28 @@ class Sensors:
         if s.noise > 0.0:
             q9 += self._rng.uniform(-s.noise, s.noise, 9)
         return q9
+
+
+def mocap_schedule(
+    rate: float, latency: float, dt: float, n: int, period: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """When a motion capture's samples are taken and when the estimator gets them.
+
+    Sample ``m`` is taken at tick ``⌊m / (rate dt)⌋`` (the control period's grid) and
+    received ``⌈latency / dt⌉`` ticks later. Returns ``(taken, fresh)``: the tick each sample
+    is taken at (M,), and for each of the run's ``n + 1`` ticks the newest sample received
+    since the estimator's last update (every ``period`` ticks), or −1 where none is new.
+    The run starts with the capture streaming and the robot at rest: at tick 0 the first
+    sample is at hand whatever the latency.
+    """
+    delay = int(np.ceil(latency / dt - 1e-9))
+    count = int(np.floor(n * dt * rate + 1e-9)) + 1
+    taken = np.floor(np.arange(count) / (rate * dt) + 1e-9).astype(np.int64)
+    received = taken + delay
+    fresh = np.full(n + 1, -1, dtype=np.int64)
+    fresh[0] = last = 0
+    for k in range(period, n + 1, period):
+        newest = int(np.searchsorted(received, k, side="right")) - 1
+        if newest > last:
+            fresh[k] = last = newest
+    return taken, fresh

@@ -25,8 +25,10 @@ class Estimator {
     b.setZero();
     started = true;
   }
-  // StateEstimator.update: fuse one measurement; `acceleration` the model's q̈9 (or null).
-  void update(const Vec9& measured, const Vec9* acceleration) {
+  // StateEstimator.update: fuse one measurement; `acceleration` the model's q̈9 (or null);
+  // `fresh` (or null: all) the coordinates it carries anew, `age` (or null: 0) how old (s).
+  void update(const Vec9& measured, const Vec9* acceleration, const bool* fresh = nullptr,
+              const Vec9* age = nullptr) {
     if (!started) {
       reset(measured, Vec9::Zero());
       return;
@@ -35,7 +37,17 @@ class Estimator {
     if (disturbance) a += b;
     const Vec9 q_prior = q + dt * v + 0.5 * dt * dt * a;
     const Vec9 v_prior = v + dt * a;
-    const Vec9 innovation = measured - q_prior;
+    Vec9 innovation;
+    if (age == nullptr) {
+      innovation = measured - q_prior;
+    } else {  // the prior as it was when the measurement was taken
+      const Vec9 back = q_prior - age->cwiseProduct(v_prior) +
+                        (0.5 * *age).cwiseProduct(*age).cwiseProduct(a);
+      innovation = measured - back;
+    }
+    if (fresh != nullptr)
+      for (int k = 0; k < 9; ++k)
+        if (!fresh[k]) innovation[k] = 0.0;
     q = q_prior + position_gain.cwiseProduct(innovation);
     v = v_prior + velocity_gain.cwiseProduct(innovation);
     if (disturbance) b += disturbance_gain.cwiseProduct(innovation);

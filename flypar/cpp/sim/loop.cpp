@@ -82,6 +82,24 @@ bool Loop::tick(int k) {
     q_m[PHI2] = q9[PHI] + joint3 + joint2;
   }
   if (in_.noise != nullptr) q_m += row<9>(in_.noise, k / period);  // one draw per measurement
+  bool fresh[9];
+  Vec9 age = Vec9::Zero();
+  if (mocap_fresh_ != nullptr) {  // _Loop.measure with a motion capture
+    const int64_t m = mocap_fresh_[k];
+    for (int c = 0; c < 9; ++c) fresh[c] = c == Q21;
+    if (m >= 0) {
+      const int64_t taken = mocap_taken_[m];
+      Vec9 pose = taken == k ? q9 : Vec9(row<9>(log_.q, static_cast<int>(taken)));
+      if (mocap_noise_ != nullptr) pose += row<9>(mocap_noise_, static_cast<int>(mocap_uses_++));
+      mocap_value_ = pose;
+    }
+    for (int c = 0; c < 9; ++c) {
+      if (c == Q21) continue;
+      q_m[c] = mocap_value_[c];
+      fresh[c] = m >= 0;
+      if (m >= 0) age[c] = (k - mocap_taken_[m]) * in_.dt;
+    }
+  }
   row<9>(log_.q_measured, k) = q_m;
   const Vec9 q_seen = row<9>(log_.q_measured, std::max(0, k - in_.delay * period));
   Vec8 reported;
@@ -89,7 +107,9 @@ bool Loop::tick(int k) {
     predicted_ = cascade_.predict(reported);
     has_predicted_ = true;
   }
-  estimator_.update(q_seen, has_predicted_ ? &predicted_ : nullptr);
+  const bool mocap = mocap_fresh_ != nullptr;
+  estimator_.update(q_seen, has_predicted_ ? &predicted_ : nullptr, mocap ? fresh : nullptr,
+                    mocap ? &age : nullptr);
   const Vec9* b = estimator_.disturbance ? &estimator_.b : nullptr;
   Vec3 F_seen;
   const Vec3* tool_force = nullptr;

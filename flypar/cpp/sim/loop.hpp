@@ -81,6 +81,14 @@ class Loop {
   // drones->ticks() periods, the drones' autopilots every period. `drones` must outlive
   // the loop; null: the direct mode.
   void set_drones(Drones* drones) { drones_ = drones; }
+  // A motion capture (flypar.world.sensors.mocap_schedule): the tick each sample is taken at,
+  // the newest sample received at each tick (or -1), one noise row (9) per sample used (or
+  // null); they must outlive the loop.
+  void set_mocap(const int64_t* taken, const int64_t* fresh, const double* noise) {
+    mocap_taken_ = taken;
+    mocap_fresh_ = fresh;
+    mocap_noise_ = noise;
+  }
   int last_tick() const { return n_; }  // the run's last tick (the push ends it early)
 
  private:
@@ -106,6 +114,10 @@ class Loop {
   Vec8 command_ = Vec8::Zero();  // what the plant is given: the cascade's, or the autopilots'
   Drones* drones_ = nullptr;
   Vec4 desired_ = Vec4::Zero();  // the last outer period's q_p^d (the push's between them)
+  const int64_t *mocap_taken_ = nullptr, *mocap_fresh_ = nullptr;
+  const double* mocap_noise_ = nullptr;
+  int64_t mocap_uses_ = 0;
+  Vec9 mocap_value_ = Vec9::Zero();  // the last motion-capture sample received
   Vec4 rate_ = Vec4::Zero(), acceleration_ = Vec4::Zero();  // the last tick's q̇_p^d, q̈_p^d
   LoopFailure failure_;
 };
