@@ -394,6 +394,12 @@ class CompiledEstimator:
         """The estimated unexplained acceleration (9,) (m/s², rad/s²); zeros when off."""
         return self.kernel.b
 
+    def fuse_rates(self, rates: ArrayLike, gain: ArrayLike, age: float = 0.0) -> np.ndarray:
+        """As the reference's: the rates corrected towards measured ones (NaN: none)."""
+        rates = np.asarray(rates, dtype=float).reshape(9)  # NaN: not measured
+        self.kernel.fuse_rates(rates, as_vector(gain, 9, "gain"), float(age))
+        return self.kernel.v
+
     def reset(self, q9: ArrayLike, v9: ArrayLike | None = None) -> None:
         """Start from ``q9`` (9,), at rest unless ``v9`` is given."""
         v9 = np.zeros(9) if v9 is None else as_vector(v9, 9, "v9")

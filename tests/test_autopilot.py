@@ -237,7 +237,10 @@ def test_the_offboard_controller_runs_without_the_simulator():
         q9, v9 = plant.paper_state()
         if k % 10 == 0:  # every outer period: the measurement in, the setpoints out
             measured, reported = sensors.measure(q9), drones.reported_forces()
-            setpoints = controller.update(k * 1e-3, measured, reported_forces=reported)
+            gyro = drones.readings if drones.read else None  # their telemetry, read_at old
+            setpoints = controller.update(
+                k * 1e-3, measured, None, reported, gyro=gyro, gyro_at=drones.read_at * 1e-3
+            )
             drones.send(setpoints)
         forces = drones.step(q9, v9)
         assert np.array_equal(forces, simulated.rotor_forces_commanded[k])
@@ -290,13 +293,13 @@ def _autopilot_square(rate, level="torque", **options):
 @pytest.mark.parametrize("rate, bound", [(250.0, 2.0), (100.0, 3.0), (50.0, 6.0)])
 def test_the_square_on_autopilots_at_each_outer_rate(rate, bound):
     """Torque setpoints (the default level): ≤ 2, 3 and 6 mm at 250, 100 and 50 Hz (measured
-    1.02, 1.48 and 1.56 mm); the direct mode at 1 kHz gives 1.2 mm with these rotors."""
+    1.01, 1.33 and 1.65 mm); the direct mode at 1 kHz gives 1.2 mm with these rotors."""
     assert _autopilot_square(rate) <= bound
 
 
 def test_attitude_and_thrust_alone_fly_the_square():
     """SET_ATTITUDE_TARGET's attitude and thrust and nothing else, at 100 Hz: the chain's load
-    torque is held by the autopilots' integrals alone, ≤ 10 mm (measured 6.2)."""
+    torque is held by the autopilots' integrals alone, ≤ 10 mm (measured 6.3)."""
     assert _autopilot_square(100.0, "attitude") <= 10.0
 
 

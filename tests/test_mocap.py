@@ -119,3 +119,23 @@ def test_the_offboard_controller_takes_timestamped_measurements():
     stamps[6] = 0.009
     with pytest.raises(flypar.ParameterError, match="at or before t"):
         controller.update(0.008, moved, measured_at=stamps)
+
+
+def test_the_gyros_measure_the_rolls_pitch_and_yaw_rates():
+    """Level drones: each gyro's (p, q, r) are its roll rate, the pitch rate and the yaw rate;
+    the estimate moves towards them by the gain, against the estimate as it was ``age`` ago."""
+    from flypar.control.offboard import gyro_rates
+    from flypar.engine import CompiledEstimator
+
+    readings = np.array([[0.3, 0.1, -0.2], [-0.4, 0.3, 0.0]])
+    rates = gyro_rates(np.zeros(9), readings)
+    np.testing.assert_allclose(rates[[7, 8, 4, 3]], [0.3, -0.4, 0.2, -0.1], atol=1e-15)
+    assert np.isnan(rates[[0, 1, 2, 5, 6]]).all()
+    gain = np.full(9, 0.5)
+    for estimator in (StateEstimator(LAB, 4e-3), CompiledEstimator(LAB, 4e-3)):
+        estimator.reset(np.zeros(9), np.ones(9))
+        estimator.update(np.zeros(9), np.full(9, 2.0), np.zeros(9, dtype=bool))
+        v = estimator.fuse_rates(rates, gain, age=0.002)
+        then = 1.0 + 4e-3 * 2.0 - 0.002 * 2.0  # the estimate 2 ms before this update
+        assert v[7] == pytest.approx(1.008 + 0.5 * (0.3 - then))
+        assert v[0] == pytest.approx(1.008)  # no gyro measures x

@@ -118,6 +118,15 @@ def measurement_std(sensor: SensorSettings) -> np.ndarray:
     return std
 
 
+def rate_gain(dt: float, measurement_std: float, process_std: float) -> float:
+    """Steady-state gain (–) of a rate measurement of std ``measurement_std`` (rad/s) fused
+    every ``dt`` (s) into a rate that the model predicts with a white acceleration error of
+    std ``process_std`` (rad/s²): the scalar Kalman filter of a random walk, with
+    ``λ = σ_w dt / σ_m``, ``κ = (−λ² + λ √(λ² + 4)) / 2``."""
+    lam = process_std * dt / max(measurement_std, MEASUREMENT_STD_FLOOR)
+    return float(0.5 * (-lam * lam + lam * np.sqrt(lam * lam + 4.0)))
+
+
 def sample_periods(sensor: SensorSettings, dt: float) -> np.ndarray:
     """Each coordinate's measurement period (9,) (s): ``dt``, or for the coordinates of a
     motion capture (every one but q21) its period ``1 / mocap_rate`` when that is longer."""
@@ -309,7 +318,20 @@ class StateEstimator:
         """The estimated unexplained acceleration (9,) (m/s², rad/s²); zeros when off."""
         self.predicted: np.ndarray | None = None
         """The model's q̈9 for the command in force until the next measurement (set by the loop)."""
+        self.last_acceleration = np.zeros(9)
+        """(9,) the acceleration (the model's and b) the last update predicted with."""
         self._started = False
+
+    def fuse_rates(self, rates: np.ndarray, gain: np.ndarray, age: float = 0.0) -> np.ndarray:
+        """Correct the estimated rates (9,) towards measured ones ``rates`` (9,) (rad/s; NaN
+        where nothing measures them) by ``gain`` (9,) (:func:`rate_gain`): the drones' gyros
+        between two motion-capture samples. ``age`` (s): how old the rates are, compared with
+        the estimate as it was then, ``q̇ − age q̈``. Returns the rates estimated."""
+        measured = np.isfinite(rates)
+        then = self.v - age * self.last_acceleration
+        corrected = self.v + gain * (np.where(measured, rates, 0.0) - then)
+        self.v = np.where(measured, corrected, self.v)
+        return self.v.copy()
 
     def reset(self, q9: np.ndarray, v9: np.ndarray | None = None) -> None:
         """Start from ``q9`` (9,), at rest unless ``v9`` is given."""
@@ -339,6 +361,7 @@ class StateEstimator:
         a = np.zeros(9) if acceleration is None else acceleration
         if self.disturbance_gain is not None:
             a = a + self.b
+        self.last_acceleration = a
         q_prior = self.q + dt * self.v + 0.5 * dt * dt * a
         v_prior = self.v + dt * a
         if age is None:

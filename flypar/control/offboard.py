@@ -36,6 +36,7 @@ from .autopilot import (
     ticks_per_period,
 )
 from .cascade import ATTITUDE_FEEDFORWARDS
+from .estimator import rate_gain
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,9 @@ class Offboard:
     lead : bool
         At the ``attitude`` level, lead the attitude by the reference's body rates over the
         attitude loop's time constant (:func:`drone_setpoints`).
+    fuse_gyros : bool
+        The estimator corrects the drones' roll rates and the robot's pitch and yaw rates
+        with the drones' gyros (their telemetry) each outer period (:func:`gyro_rates`).
     attitude_feedforward : {"reference", "measured"} or None
         The cascade's attitude feedforward in this mode (:class:`ControllerSettings`'s):
         ``"reference"`` by default, since at 50–250 Hz the paper's filtered derivatives of
@@ -66,6 +70,7 @@ class Offboard:
     autopilot: AutopilotSettings = field(default_factory=AutopilotSettings)
     lead: bool = True
     attitude_feedforward: str | None = "reference"
+    fuse_gyros: bool = True
 
     def __post_init__(self) -> None:
         if self.setpoints not in SETPOINT_LEVELS:
@@ -126,6 +131,22 @@ def drone_setpoints(
     return setpoints[0], setpoints[1]
 
 
+def gyro_rates(q9: np.ndarray, readings: np.ndarray) -> np.ndarray:
+    """The rates of q9 (9,) (rad/s) that both drones' gyro ``readings`` (2, 3) (body rates,
+    rad/s) measure at the attitudes of ``q9``: φ̇1 and φ̇2, and θ̇ and ψ̇ as the mean of the
+    two drones'; NaN for the coordinates the gyros do not measure. Drone i's body rates are
+    ``J_rpy(φi, θ, ψ) (φ̇i, θ̇, ψ̇)``, solved for the three."""
+    rates = np.full(9, np.nan)
+    pitch_yaw = np.zeros(2)
+    for i, roll in enumerate((PHI1, PHI2)):
+        J = pin.rpy.computeRpyJacobian(np.array([q9[roll], q9[THETA], q9[PSI]]), pin.LOCAL)
+        solved = np.linalg.solve(J, readings[i])
+        rates[roll] = solved[0]
+        pitch_yaw += 0.5 * solved[1:]
+    rates[THETA], rates[PSI] = pitch_yaw
+    return rates
+
+
 def drone_attitude(q9: np.ndarray, i: int) -> np.ndarray:
     """Drone ``i``'s orientation (3, 3), body to world: Rz(ψ) Ry(θ) Rx(φi) (docs/model.md)."""
     return pin.rpy.rpyToMatrix(q9[(PHI1, PHI2)[i]], q9[THETA], q9[PSI])
@@ -160,6 +181,11 @@ class Drones:
         self.setpoints: tuple[Setpoint, Setpoint] | None = None
         self.readings = np.zeros((2, 3))
         """(2, 3) the gyros' last readings (rad/s)."""
+        self.read = False
+        """Whether the gyros have been read yet."""
+        self.read_at = 0
+        """The tick the gyros were last read at."""
+        self._tick = 0
         self._sum, self._count = np.zeros(8), 0
 
     def due(self, k: int) -> bool:
@@ -186,11 +212,13 @@ class Drones:
         for i, (autopilot, gyro) in enumerate(zip(self.autopilots, self.gyros, strict=True)):
             if autopilot.k % autopilot.rate_ticks == 0:  # the gyro is read by the rate loop
                 self.readings[i] = gyro.measure(drone_body_rates(q9, v9, i))
+                self.read, self.read_at = True, self._tick
             forces[4 * i : 4 * i + 4] = autopilot.step(
                 drone_attitude(q9, i), self.readings[i], self.setpoints[i]
             )
         self._sum += forces
         self._count += 1
+        self._tick += 1
         return forces
 
     def record(self, log: dict, k: int) -> None:
@@ -237,6 +265,17 @@ class OffboardController:
         self.period = float(cascade.settings.dt)
         """The outer period (s): the estimator's and the cascade's."""
         self._lead = offboard.autopilot.attitude_gain if offboard.lead else None
+        self.rate_gain = None
+        """(9,) the gains of the gyros' rates (:func:`gyro_rates`) in the estimate, or None."""
+        if offboard.fuse_gyros:
+            noise = offboard.autopilot.gyro_noise
+            process = np.asarray(estimator.settings.process_noise)
+            # one gyro per drone roll; pitch and yaw: both drones', averaged
+            stds = np.full(9, noise)
+            stds[[THETA, PSI]] = noise / np.sqrt(2.0)
+            self.rate_gain = np.array(
+                [rate_gain(self.period, stds[k], process[k]) for k in range(9)]
+            )
         self.output = None
         """The last cascade tick's :class:`~flypar.control.ControlOutput`."""
         self.setpoints: tuple[Setpoint, Setpoint] | None = None
@@ -249,16 +288,29 @@ class OffboardController:
         return e.b if e.disturbance_gain is not None else None
 
     def estimate(
-        self, q9_measured: np.ndarray, reported_forces=None, fresh=None, age=None
+        self,
+        q9_measured: np.ndarray,
+        reported_forces=None,
+        fresh=None,
+        age=None,
+        gyro=None,
+        gyro_age: float = 0.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Fuse one measurement of q9 (9,); ``reported_forces`` (8,) (N) are the rotor forces
         the autopilots applied over the last period (their telemetry), the estimator's
         prediction instead of the cascade's own command; ``fresh`` (9,) bool and ``age``
         (9,) (s): which coordinates are new and how old (:meth:`StateEstimator.update
-        <flypar.control.estimator.StateEstimator.update>`). Returns (q9, v9) estimated."""
+        <flypar.control.estimator.StateEstimator.update>`); ``gyro`` (2, 3) (rad/s) the
+        drones' latest gyro readings, fused into the rates (``Offboard.fuse_gyros``),
+        ``gyro_age`` (s) old. Returns (q9, v9) estimated."""
+        e = self.estimator
         if reported_forces is not None:
-            self.estimator.predicted = self.cascade.predict(reported_forces)
-        return self.estimator.update(q9_measured, self.estimator.predicted, fresh, age)
+            e.predicted = self.cascade.predict(reported_forces)
+        q, v = e.update(q9_measured, e.predicted, fresh, age)
+        if gyro is not None and self.rate_gain is not None:
+            rates = gyro_rates(q, np.asarray(gyro, dtype=float))
+            v = e.fuse_rates(rates, self.rate_gain, gyro_age)
+        return q, v
 
     def control(self, reference, contact=None, tool_force=None) -> tuple[Setpoint, Setpoint]:
         """The cascade's tick at the last estimate, towards ``reference`` (q_p^d, q̇_p^d, q̈_p^d)
@@ -274,7 +326,14 @@ class OffboardController:
         return self.setpoints
 
     def update(
-        self, t: float, q9_measured, reference=None, reported_forces=None, measured_at=None
+        self,
+        t: float,
+        q9_measured,
+        reference=None,
+        reported_forces=None,
+        measured_at=None,
+        gyro=None,
+        gyro_at=None,
     ) -> tuple[Setpoint, Setpoint]:
         """One outer period at time ``t`` (s): :meth:`estimate`, then :meth:`control` towards
         ``reference`` (default: the trajectory at ``t``). Returns both drones' setpoints.
@@ -282,6 +341,8 @@ class OffboardController:
         ``measured_at`` (9,) (s) timestamps each coordinate of ``q9_measured``: when it was
         taken (a motion capture's sample: its capture time), NaN for a coordinate with
         nothing new since the last update; ``None``: every coordinate taken at ``t``.
+        ``gyro`` (2, 3) (rad/s): the drones' latest gyro readings (body rates), or None;
+        ``gyro_at`` (s) when they were read (default ``t``).
         """
         from ..validation import as_vector
 
@@ -303,5 +364,10 @@ class OffboardController:
                     "reference", None, "give the reference (q_p^d, q̇_p^d, q̈_p^d), or a trajectory"
                 )
             reference = self.trajectory(t)
-        self.estimate(q9_measured, reported_forces, fresh, age)
+        if gyro is not None:
+            gyro = np.asarray(gyro, dtype=float)
+            if gyro.shape != (2, 3) or not np.all(np.isfinite(gyro)):
+                raise ParameterError("gyro", gyro, "must be 2 × 3 finite body rates (rad/s)")
+        gyro_age = 0.0 if gyro_at is None else float(t - gyro_at)
+        self.estimate(q9_measured, reported_forces, fresh, age, gyro, gyro_age)
         return self.control(reference)

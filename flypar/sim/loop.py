@@ -247,7 +247,10 @@ class SimulationLoop:
             if offboard is None:
                 q_e, v_e = observer.update(q_seen, observer.predicted, new, age)
             else:  # the offboard computer: what the autopilots applied, as they report it
-                q_e, v_e = offboard.estimate(q_seen, drones.reported_forces(), new, age)
+                gyro = drones.readings if drones.read else None
+                gyro_age = t - drones.read_at * options.dt  # as update(gyro_at=) has it
+                reported = drones.reported_forces()
+                q_e, v_e = offboard.estimate(q_seen, reported, new, age, gyro, gyro_age)
             b = observer.b if observer.disturbance_gain is not None else None
             contact = None
             if loop.walls:
@@ -508,6 +511,7 @@ class CompiledLoop(SimulationLoop):
             draws[0],
             draws[1],
             self.log,
+            self.parts.offboard.rate_gain,
         )
 
     def _run(self, end: int) -> None:

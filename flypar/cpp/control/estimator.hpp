@@ -4,6 +4,8 @@
 // flypar.control.estimator.steady_state_gain(_with_disturbance), computed once in Python.
 #pragma once
 
+#include <cmath>
+
 #include "robot/model.hpp"
 
 namespace flypar {
@@ -35,6 +37,7 @@ class Estimator {
     }
     Vec9 a = acceleration == nullptr ? Vec9::Zero() : *acceleration;
     if (disturbance) a += b;
+    last_acceleration = a;
     const Vec9 q_prior = q + dt * v + 0.5 * dt * dt * a;
     const Vec9 v_prior = v + dt * a;
     Vec9 innovation;
@@ -53,11 +56,20 @@ class Estimator {
     if (disturbance) b += disturbance_gain.cwiseProduct(innovation);
   }
 
+  // StateEstimator.fuse_rates: the estimated rates corrected towards measured ones (NaN: none).
+  // `age` (s): how old the rates are, compared with the estimate then, q̇ − age q̈.
+  void fuse_rates(const Vec9& rates, const Vec9& gain, double age = 0.0) {
+    const Vec9 then = v - age * last_acceleration;
+    for (int k = 0; k < 9; ++k)
+      if (std::isfinite(rates[k])) v[k] = v[k] + gain[k] * (rates[k] - then[k]);
+  }
+
   Vec9 position_gain = Vec9::Zero(), velocity_gain = Vec9::Zero();
   Vec9 disturbance_gain = Vec9::Zero();
   bool disturbance = true;
   double dt = 1e-3;
   Vec9 q = Vec9::Zero(), v = Vec9::Zero(), b = Vec9::Zero();
+  Vec9 last_acceleration = Vec9::Zero();  // what the last update predicted with (model's + b)
   bool started = false;
 };
 

@@ -52,6 +52,23 @@ struct AutopilotColumns {
   double *autopilot_integral = nullptr;
 };
 
+// flypar.control.offboard.gyro_rates: the rates of q9 both drones' gyros measure (NaN: none).
+inline Vec9 gyro_rates(const Vec9& q9, const Vec3 readings[2]) {
+  Vec9 rates = Vec9::Constant(std::nan(""));
+  Vec2 pitch_yaw = Vec2::Zero();
+  for (int i = 0; i < 2; ++i) {
+    const int roll = i == 0 ? PHI1 : PHI2;
+    const Mat3 J =
+        pinocchio::rpy::computeRpyJacobian(Vec3(q9[roll], q9[THETA], q9[PSI]), pinocchio::LOCAL);
+    const Vec3 solved = J.partialPivLu().solve(readings[i]);
+    rates[roll] = solved[0];
+    pitch_yaw += 0.5 * solved.tail<2>();
+  }
+  rates[THETA] = pitch_yaw[0];
+  rates[PSI] = pitch_yaw[1];
+  return rates;
+}
+
 // flypar.control.offboard.Drones: both autopilots and gyros, each control period.
 class Drones {
  public:
@@ -97,14 +114,20 @@ class Drones {
           reading += noise_ * Vec3(z[0], z[1], z[2]);
         }
         readings_[i] = reading;
+        read_ = true;
+        read_at_ = tick_;
       }
       const Mat3 attitude = pinocchio::rpy::rpyToMatrix(q9[roll_index], q9[THETA], q9[PSI]);
       forces.segment<4>(4 * i) = a.step(attitude, readings_[i], setpoints_[i]);
     }
     sum_ += forces;
     ++count_;
+    ++tick_;
     return forces;
   }
+  const Vec3* readings() const { return readings_; }
+  bool read() const { return read_; }
+  int read_at() const { return read_at_; }  // the tick the gyros were last read at
   // Drones.record: the setpoints and the autopilots' state into row k of the columns.
   void record(int k) const {
     const AutopilotColumns& c = columns_;
@@ -136,6 +159,8 @@ class Drones {
   Vec3 readings_[2] = {Vec3::Zero(), Vec3::Zero()};
   Vec8 sum_ = Vec8::Zero();
   int count_ = 0;
+  bool read_ = false;
+  int read_at_ = 0, tick_ = 0;
 };
 
 }  // namespace flypar

@@ -110,6 +110,9 @@ bool Loop::tick(int k) {
   const bool mocap = mocap_fresh_ != nullptr;
   estimator_.update(q_seen, has_predicted_ ? &predicted_ : nullptr, mocap ? fresh : nullptr,
                     mocap ? &age : nullptr);
+  if (drones_ != nullptr && fuse_gyros_ && drones_->read() && estimator_.started)
+    estimator_.fuse_rates(gyro_rates(estimator_.q, drones_->readings()), rate_gain_,
+                          k * in_.dt - drones_->read_at() * in_.dt);
   const Vec9* b = estimator_.disturbance ? &estimator_.b : nullptr;
   Vec3 F_seen;
   const Vec3* tool_force = nullptr;

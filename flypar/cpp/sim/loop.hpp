@@ -80,7 +80,12 @@ class Loop {
   // The autopilot mode (flypar/control/offboard.py): the estimator and the cascade every
   // drones->ticks() periods, the drones' autopilots every period. `drones` must outlive
   // the loop; null: the direct mode.
-  void set_drones(Drones* drones) { drones_ = drones; }
+  // `rate_gain` (or null: none): the gyros' rates fused into the estimate (Offboard.fuse_gyros).
+  void set_drones(Drones* drones, const Vec9* rate_gain = nullptr) {
+    drones_ = drones;
+    fuse_gyros_ = rate_gain != nullptr;
+    if (fuse_gyros_) rate_gain_ = *rate_gain;
+  }
   // A motion capture (flypar.world.sensors.mocap_schedule): the tick each sample is taken at,
   // the newest sample received at each tick (or -1), one noise row (9) per sample used (or
   // null); they must outlive the loop.
@@ -114,6 +119,8 @@ class Loop {
   Vec8 command_ = Vec8::Zero();  // what the plant is given: the cascade's, or the autopilots'
   Drones* drones_ = nullptr;
   Vec4 desired_ = Vec4::Zero();  // the last outer period's q_p^d (the push's between them)
+  bool fuse_gyros_ = false;
+  Vec9 rate_gain_ = Vec9::Zero();
   const int64_t *mocap_taken_ = nullptr, *mocap_fresh_ = nullptr;
   const double* mocap_noise_ = nullptr;
   int64_t mocap_uses_ = 0;
