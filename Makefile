@@ -4,6 +4,11 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 OUT    ?= out
 STAMP   = $(VENV)/.installed
+# NumPy's OpenBLAS picks its kernels by CPU, and a kernel's rounding reaches the run's last
+# bits (the estimator's gains are computed with LAPACK), which the quantised chain grows into
+# the summary's fourth digit (docs/engine.md): one AVX2 kernel, that every x86-64 CPU of the
+# last decade runs, gives the same numbers on all of them (elsewhere it is ignored).
+export OPENBLAS_CORETYPE ?= Haswell
 
 .PHONY: run test lint bench urdf notebook clean kernel
 

@@ -214,7 +214,15 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
 @pytest.mark.parametrize(
     "options",
     [
-        {"scenario": "stabilise", "duration": 2.0, "noise": 3e-3, "seed": 4},
+        # without encoders: with them the engines part once a count flips, which may come
+        # before 2 s (test_with_encoders_the_engines_agree_until_a_count_flips, docs/engine.md)
+        {
+            "scenario": "stabilise",
+            "duration": 2.0,
+            "noise": 3e-3,
+            "seed": 4,
+            "encoder_counts": None,
+        },
         {"scenario": "square", "duration": 5.0, "noise": 0.0, "perturbation_compensation": False},
         {
             "scenario": "square",

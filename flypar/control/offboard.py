@@ -55,14 +55,14 @@ class Offboard:
     lead : bool
         At the ``attitude`` level, lead the attitude by the reference's body rates over the
         attitude loop's time constant (:func:`drone_setpoints`).
-    fuse_gyros : bool
-        The estimator corrects the drones' roll rates and the robot's pitch and yaw rates
-        with the drones' gyros (their telemetry) each outer period (:func:`gyro_rates`).
     attitude_feedforward : {"reference", "measured"} or None
         The cascade's attitude feedforward in this mode (:class:`ControllerSettings`'s):
         ``"reference"`` by default, since at 50–250 Hz the paper's filtered derivatives of
         the measured rolls carry the outer loop's sampling into the feedforward
         (docs/autopilot.md); ``None``: the controller settings' own.
+    fuse_gyros : bool
+        The estimator corrects the drones' roll rates and the robot's pitch and yaw rates
+        with the drones' gyros (their telemetry) each outer period (:func:`gyro_rates`).
     """
 
     outer_rate: float = 250.0
@@ -73,6 +73,9 @@ class Offboard:
     fuse_gyros: bool = True
 
     def __post_init__(self) -> None:
+        for name in ("lead", "fuse_gyros"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, getattr(self, name), "must be True or False")
         if self.setpoints not in SETPOINT_LEVELS:
             raise ParameterError("setpoints", self.setpoints, f"must be one of {SETPOINT_LEVELS}")
         if not isinstance(self.autopilot, AutopilotSettings):

@@ -236,21 +236,10 @@ class SimulationLoop:
             if loop.task is not None:
                 desired, rate, acceleration = loop.reference
             if loop.walls:
-                log["contact_force"][k] = plant.contact_force()
-                log["in_contact"][k] = any(w.penetration(q9[:3]) > 0.0 for w in loop.walls)
-                for name in ("force_desired", "force_measured"):  # as the offboard saw them
-                    log[name][k] = log[name][k - 1]
+                self._held_contact(q9)
         else:
-            observer = loop.observer
-            offboard = loop.offboard
-            q_m, q_seen, new, age = loop.measure(q9, k, log)
-            if offboard is None:
-                q_e, v_e = observer.update(q_seen, observer.predicted, new, age)
-            else:  # the offboard computer: what the autopilots applied, as they report it
-                gyro = drones.readings if drones.read else None
-                gyro_age = t - drones.read_at * options.dt  # as update(gyro_at=) has it
-                reported = drones.reported_forces()
-                q_e, v_e = offboard.estimate(q_seen, reported, new, age, gyro, gyro_age)
+            observer, offboard = loop.observer, loop.offboard
+            q_m, q_e, v_e = self._estimate(t, q9)
             b = observer.b if observer.disturbance_gain is not None else None
             contact = None
             if loop.walls:
@@ -305,6 +294,30 @@ class SimulationLoop:
         for name, value in row.items():
             log[name][k] = value
         return None
+
+    def _estimate(self, t: float, q9: np.ndarray):
+        """Measure tick :attr:`k` and fuse it: ``(q_m, q_e, v_e)``, the measurement logged
+        and the estimate (in the autopilot mode, the offboard computer's, with what the
+        autopilots report: the rotor forces they applied, their gyros)."""
+        loop, drones, observer = self.parts, self.parts.drones, self.parts.observer
+        q_m, q_seen, new, age = loop.measure(q9, self.k, self.log)
+        if loop.offboard is None:
+            q_e, v_e = observer.update(q_seen, observer.predicted, new, age)
+        else:
+            gyro = drones.readings if drones.read else None
+            gyro_age = t - drones.read_at * self.options.dt  # as update(gyro_at=) has it
+            reported = drones.reported_forces()
+            q_e, v_e = loop.offboard.estimate(q_seen, reported, new, age, gyro, gyro_age)
+        return q_m, q_e, v_e
+
+    def _held_contact(self, q9: np.ndarray) -> None:
+        """The contact's columns of tick :attr:`k` between two outer periods: the plant's,
+        and the forces as the offboard computer last saw them."""
+        k, log, walls = self.k, self.log, self.parts.walls
+        log["contact_force"][k] = self.plant.contact_force()
+        log["in_contact"][k] = any(w.penetration(q9[:3]) > 0.0 for w in walls)
+        for name in ("force_desired", "force_measured"):
+            log[name][k] = log[name][k - 1]
 
     def _contact_tick(self, t: float, q9: np.ndarray, q_e: np.ndarray):
         """The contact part of tick :attr:`k`: the plant's contact, the force sensor, the task.

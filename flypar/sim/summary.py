@@ -135,6 +135,7 @@ def _autopilot(offboard) -> dict | None:
         "setpoints": offboard.setpoints,
         "lead": offboard.lead,
         "attitude_feedforward": offboard.attitude_feedforward,
+        "fuse_gyros": offboard.fuse_gyros,
         "differs": {k: list(v) if isinstance(v, tuple) else v for k, v in differs.items()},
     }
 
