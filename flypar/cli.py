@@ -570,7 +570,8 @@ def _add_autopilot_flags(parser: argparse.ArgumentParser) -> None:
         type=_outer_rate,
         metavar="HZ",
         help="rate of the offboard estimator and cascade, and of the setpoints (Hz, default "
-        "250; it divides 1000: 250, 200, 125, 100, 50, ...), with --autopilot",
+        "250; it divides 1000 and is at least 25: 250, 200, 125, 100, 50, 40, 25), with "
+        "--autopilot",
     )
     group.add_argument(
         "--setpoints",

@@ -361,9 +361,13 @@ class CompiledEstimator:
     """
 
     def __init__(
-        self, sensor: SensorSettings, dt: float, settings: EstimatorSettings | None = None
+        self,
+        sensor: SensorSettings,
+        dt: float,
+        settings: EstimatorSettings | None = None,
+        std_floor: float | None = None,
     ) -> None:
-        reference = StateEstimator(sensor, dt, settings)
+        reference = StateEstimator(sensor, dt, settings, std_floor)
         self.settings, self.dt = reference.settings, dt
         self.measurement_std = reference.measurement_std
         self.position_gain, self.velocity_gain = reference.position_gain, reference.velocity_gain

@@ -139,6 +139,10 @@ def test_rates_must_divide_the_control_rate():
         ({"integrator_limit": (-1.0, 1.0, 1.0)}, "integrator_limit"),
         ({"gyro_noise": float("nan")}, "gyro_noise"),
         ({"inertia": (1.0, 2.0)}, "inertia"),
+        ({"inertia": "None"}, "inertia"),
+        ({"attitude_gain": "652"}, "attitude_gain"),  # not three gains, however it iterates
+        ({"attitude_gain": 6.5}, "attitude_gain"),  # one gain for three axes: say all three
+        ({"gyro_bias": [0.01, 0.0, "x"]}, "gyro_bias"),
     ],
 )
 def test_unstable_or_bad_settings_are_refused(change, culprit):
@@ -256,6 +260,9 @@ def test_an_autopilot_mode_that_does_not_fit_is_refused():
         flypar.Offboard(setpoints="thrust")
     with pytest.raises(ParameterError, match="outer_rate"):
         flypar.Offboard(outer_rate=120.0)  # 8.33 ticks of 1 ms
+    with pytest.raises(ParameterError, match="at least 25 Hz"):
+        flypar.Offboard(outer_rate=20.0)
+    assert ticks_per_period("outer_rate", 333.333, 1e-3) == 3  # 1000/3 Hz, as it is typed
 
 
 def test_the_cli_flies_the_autopilot_mode_and_refuses_bad_rates(tmp_path, capsys):
@@ -274,7 +281,7 @@ def test_the_cli_flies_the_autopilot_mode_and_refuses_bad_rates(tmp_path, capsys
     with pytest.raises(SystemExit) as info:  # argparse's usage line and exit 2
         main(["stabilise", "--autopilot", "--outer-rate", "400", "--out", str(tmp_path / "bad")])
     assert info.value.code == 2
-    assert "nearest are 333.333 Hz and 500 Hz" in capsys.readouterr().err
+    assert "nearest are 333.333 Hz (1000/3) and 500 Hz" in capsys.readouterr().err
     assert main(["stabilise", "--setpoints", "rates", "--out", str(tmp_path / "bad")]) == 2
     assert "give --autopilot with it" in capsys.readouterr().err
     toml = tmp_path / "autopilot.toml"
@@ -323,3 +330,40 @@ def test_the_push_on_autopilots():
     result = flypar.simulate("push", params=LAGGING, offboard=flypar.Offboard(outer_rate=250.0))
     assert result.summary["normal_force_error_N"]["rms"] <= 0.2
     assert result.summary["contact_losses"]["count"] == 0
+
+
+@pytest.mark.parametrize("rate", [100.0, 50.0])
+def test_ideal_sensors_fly_the_autopilot_mode(rate):
+    """Noise-free sensors: the offboard estimator's gains stop at a 1 µm sensor
+    (OFFBOARD_STD_FLOOR), so that it is not deadbeat; at 100 and 50 Hz a deadbeat estimate
+    made the rolls oscillate and the square diverge. It then flies no worse than with noise."""
+    noisy = _autopilot_square(rate)
+    assert _autopilot_square(rate, noise=0.0) <= noisy
+
+
+def test_the_summary_counts_what_the_autopilots_could_not_fly():
+    """The autopilots leave the rotor limits to the rotors: the run's clipping record counts
+    their ticks beyond them, and the yaw record their own torques."""
+    offboard = flypar.Offboard(outer_rate=100.0, setpoints="attitude")
+    result = flypar.simulate("square", params=LAGGING, offboard=offboard)
+    assert result.summary["saturation"]["ticks"] > 0
+    assert (result.rotor_forces_commanded < 0.0).any()  # asked for, then clipped
+    assert result.rotor_forces.min() >= 0.0
+    assert np.abs(result.autopilot["gyro_readings"]).max() > 0.0
+
+
+def test_the_offboard_controller_refuses_times_that_make_no_sense():
+    start = flypar.default_configuration()
+    controller = flypar.offboard_controller(trajectory=flypar.hold(start[[1, 2, 5, 6]]))
+    controller.update(0.0, start)
+    with pytest.raises(ParameterError, match="finite time"):
+        controller.update(float("nan"), start)
+    with pytest.raises(ParameterError, match="goes back"):
+        controller.update(-0.004, start)
+    with pytest.raises(ParameterError, match="gyro_at"):
+        controller.update(0.004, start, gyro=np.zeros((2, 3)), gyro_at=1.0)
+    with pytest.raises(ParameterError, match="gyro's range"):
+        controller.update(0.004, start, gyro=np.full((2, 3), 100.0))
+    stamps = np.full(9, np.nan)  # nothing new: the readings there are not read, NaN allowed
+    first, _ = controller.update(0.004, np.full(9, np.nan), measured_at=stamps)
+    assert np.isfinite(first.thrust) and np.all(np.isfinite(controller.estimator.q))

@@ -15,7 +15,8 @@ them a :class:`Setpoint`. The firmware closes, on its own clock:
   (+ the setpoint's torque feedforward), the integral bounded by ``integrator_limit``
   (N·m) and the yaw torque by ``yaw_torque_limit`` (N·m);
 * its **mixer**: thrust and torques to the four rotor forces, the yaw moment giving way
-  first when they do not fit (:meth:`~flypar.robot.allocation.Mixer.yaw_gives_way`).
+  first when they do not fit (:meth:`~flypar.robot.allocation.Mixer.yaw_gives_way`); the
+  rotors clip what still does not.
 
 The rotors then lag (``RobotParams.rotor_time_constant``, in the plant). Gains are in
 physical units on ``inertia``, the inertia the firmware is tuned for (by default the
@@ -40,16 +41,20 @@ from ..robot.allocation import Mixer
 from ..robot.params import RobotParams
 from .filters import FilteredDerivative, LowPass
 
+#: Relative tolerance of the rate rule: 333.333 Hz is 1000/3 Hz, three ticks of 1 ms.
+RATE_TOLERANCE = 1e-5
 #: The command levels an autopilot accepts from the offboard computer (``Setpoint.level``).
 SETPOINT_LEVELS = ("attitude", "rates", "torque")
 
 
 def _triple(name: str, value, positive: bool = False) -> tuple[float, float, float]:
     """``value`` as three finite, non-negative (or positive) floats, else a ParameterError."""
-    try:
+    values: tuple = ()
+    if isinstance(value, (list, tuple, np.ndarray)) and all(
+        isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+        for v in value
+    ):
         values = tuple(float(v) for v in value)
-    except TypeError:
-        values = (float(value),) * 3 if isinstance(value, (int, float)) else ()
     if len(values) != 3 or not all(np.isfinite(v) for v in values):
         raise ParameterError(name, value, "must be three finite numbers (roll, pitch, yaw)")
     if any(v < 0.0 or (positive and v == 0.0) for v in values):
@@ -65,17 +70,26 @@ def ticks_per_period(name: str, rate_hz: float, dt: float) -> int:
     if not (np.isfinite(rate_hz) and rate_hz > 0.0):
         raise ParameterError(name, rate_hz, "must be a positive rate (Hz)")
     ticks = round(1.0 / (rate_hz * dt))
-    if ticks < 1 or abs(ticks * rate_hz * dt - 1.0) > 1e-9:
+    if ticks < 1 or abs(ticks * rate_hz * dt - 1.0) > RATE_TOLERANCE:
         base = 1.0 / dt
-        near = sorted({base / max(1, int(base / rate_hz)), base / (int(base / rate_hz) + 1)})
+        below = max(1, int(base / rate_hz))
+        near = sorted({below, below + 1})
         raise ParameterError(
             name,
             rate_hz,
             f"must divide the control rate {base:g} Hz a whole number of times "
             f"(1000, 500, 250, 200, 125, 100, 50, ... Hz); the nearest are "
-            + " and ".join(f"{r:g} Hz" for r in near if r <= base),
+            + " and ".join(_rate_name(base, n) for n in reversed(near)),
         )
     return int(ticks)
+
+
+def _rate_name(base: float, ticks: int) -> str:
+    """``base / ticks`` Hz as a user can type it: 500 Hz, or 333.333 Hz (1000/3)."""
+    rate = base / ticks
+    if abs(rate - round(rate)) < 1e-9:
+        return f"{rate:g} Hz"
+    return f"{rate:.6g} Hz ({base:g}/{ticks})"
 
 
 @dataclass(frozen=True)
@@ -140,14 +154,14 @@ class AutopilotSettings(TomlSettings):
             object.__setattr__(self, name, _triple(name, getattr(self, name), positive=True))
         for name in ("rate_i", "rate_d", "integrator_limit"):
             object.__setattr__(self, name, _triple(name, getattr(self, name)))
-        bias = self.gyro_bias
-        try:
-            bias = tuple(float(b) for b in bias)
-        except TypeError:
-            bias = ()
-        if len(bias) != 3 or not all(np.isfinite(b) for b in bias):
-            raise ParameterError("gyro_bias", self.gyro_bias, "must be three finite numbers")
-        object.__setattr__(self, "gyro_bias", bias)
+        values = self.gyro_bias
+        ok = isinstance(values, (list, tuple, np.ndarray)) and len(values) == 3
+        if not ok or not all(
+            isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
+            for v in values
+        ):
+            raise ParameterError("gyro_bias", values, "must be three finite numbers (rad/s)")
+        object.__setattr__(self, "gyro_bias", tuple(float(v) for v in values))
         for name in ("gyro_noise", "yaw_torque_limit"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -187,6 +201,14 @@ class AutopilotSettings(TomlSettings):
                     "loop's rate per second, its sampled loop oscillates (unstable at twice)",
                 )
         if self.inertia is not None:
+            ok = isinstance(self.inertia, (list, tuple, np.ndarray)) and all(
+                isinstance(v, (int, float, np.floating)) and not isinstance(v, bool)
+                for v in self.inertia
+            )
+            if not ok:
+                raise ParameterError(
+                    "inertia", self.inertia, "must be six positive numbers (kg·m²), or left out"
+                )
             values = np.asarray(self.inertia, dtype=float)
             if values.shape != (6,) or not np.all(np.isfinite(values)) or np.any(values <= 0):
                 raise ParameterError(
@@ -312,6 +334,7 @@ class Autopilot:
         self.k += 1
         if setpoint.level == "torque":
             if k % self.rate_ticks == 0:
+                self._filter_gyro(gyro)  # the rate loop is bypassed, its gyro still filtered
                 self.torque = np.asarray(setpoint.torque, dtype=float).copy()
                 self.rotor_forces = self.mix(setpoint.thrust, self.torque)
             return self.rotor_forces
@@ -349,12 +372,7 @@ class Autopilot:
 
     def rate_loop(self, gyro: np.ndarray, rate_setpoint: np.ndarray) -> np.ndarray:
         """The torque (3,) (N·m) of the PID on the filtered gyro (module docstring)."""
-        if not self._started:
-            self._gyro_filter.reset(gyro)
-            self._d_filter.reset(gyro)
-            self._started = True
-        self.rates = self._gyro_filter(gyro)
-        acceleration = self._d_filter(self.rates)[0]
+        acceleration = self._filter_gyro(gyro)
         error = rate_setpoint - self.rates
         integral = self.integral + self.inertia * self._k_i * error * self.rate_dt
         self.integral = np.clip(integral, -self._limit, self._limit)
@@ -363,12 +381,22 @@ class Autopilot:
         torque[2] = min(limit, max(-limit, torque[2]))
         return torque
 
+    def _filter_gyro(self, gyro: np.ndarray) -> np.ndarray:
+        """Filter a gyro reading into :attr:`rates`; return the D term's filtered ω̇ (3,)."""
+        if not self._started:
+            self._gyro_filter.reset(gyro)
+            self._d_filter.reset(gyro)
+            self._started = True
+        self.rates = self._gyro_filter(gyro)
+        return self._d_filter(self.rates)[0]
+
     def mix(self, thrust: float, torque: np.ndarray) -> np.ndarray:
         """The four rotor forces (4,) (N) of the collective ``thrust`` and the body ``torque``,
-        the yaw giving way first, then clipped to the rotor limits."""
+        the yaw giving way first when they do not fit the rotor limits; the rotors (the
+        plant) clip what still does not, and the run's summary counts it."""
         forces = self.mixer.inverse @ np.array([thrust, torque[0], torque[1], torque[2]])
         both = np.concatenate([forces, forces])  # the mixer's methods take both drones
-        return self.mixer.clip(self.mixer.yaw_gives_way(both))[0][:4]
+        return self.mixer.yaw_gives_way(both)[:4]
 
 
 def tuned_inertia(terms) -> np.ndarray:

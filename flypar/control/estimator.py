@@ -262,17 +262,25 @@ def noise_scaled_disturbance_noise(
 
 
 class StateEstimator:
-    """Estimates (q9, v9) from measurements and the model's predicted accelerations."""
+    """Estimates (q9, v9) from measurements and the model's predicted accelerations.
+
+    ``std_floor`` (m or rad): the gains are those of sensors no better than it (``None``:
+    down to the noise-free floors); the offboard computer's estimator has one
+    (:data:`flypar.control.offboard.OFFBOARD_STD_FLOOR`).
+    """
 
     def __init__(
         self,
         sensor: SensorSettings,
         dt: float,
         settings: EstimatorSettings | None = None,
+        std_floor: float | None = None,
     ) -> None:
         self.settings = EstimatorSettings() if settings is None else settings
         self.dt = dt
         self.measurement_std = std = measurement_std(sensor)
+        if std_floor is not None:  # the gains of a sensor no better than std_floor
+            self.measurement_std = std = np.maximum(std, std_floor)
         self.sample_periods = periods = sample_periods(sensor, dt)
         """(9,) each coordinate's measurement period (s): ``dt``, or the motion capture's."""
         s = self.settings

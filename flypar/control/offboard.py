@@ -38,6 +38,20 @@ from .autopilot import (
 from .cascade import ATTITUDE_FEEDFORWARDS
 from .estimator import rate_gain
 
+#: Smallest measurement std (m or rad) the offboard estimator's gains are computed with:
+#: noise-free sensors are taken as 1 µm (µrad) ones. Below it the steady-state filter is
+#: deadbeat, its rate the last outer period's difference, which carries the sampled dynamics
+#: into the loops: at 100 or 50 Hz the rolls then oscillate and the square diverges
+#: (docs/autopilot.md, "The outer rate").
+OFFBOARD_STD_FLOOR = 1e-6
+#: Lowest outer rate (Hz): the cascade's reference feedforward is filtered at 10 Hz, which
+#: the outer rate must sample (25 Hz is the lowest that divides 1 kHz above 20 Hz).
+OUTER_RATE_MIN = 25.0
+#: Oldest measurement (s) an update takes: an older one is not a measurement of now.
+MEASUREMENT_AGE_MAX = 1.0
+#: Largest body rate (rad/s) a gyro reads (2000 °/s, a MEMS gyro's range).
+GYRO_RANGE = 35.0
+
 
 @dataclass(frozen=True)
 class Offboard:
@@ -89,6 +103,13 @@ class Offboard:
                 f"must be one of {ATTITUDE_FEEDFORWARDS} or None",
             )
         ticks_per_period("outer_rate", self.outer_rate, 1e-3)
+        if self.outer_rate < OUTER_RATE_MIN:
+            raise ParameterError(
+                "outer_rate",
+                self.outer_rate,
+                f"must be at least {OUTER_RATE_MIN:g} Hz: the cascade's 10 Hz reference "
+                "feedforward filter must be sampled above its Nyquist rate",
+            )
         if self.outer_rate > self.autopilot.rate_loop_rate:
             raise ParameterError(
                 "outer_rate",
@@ -235,6 +256,8 @@ class Drones:
             log["autopilot_rates"][k, i] = autopilot.rates
             log["autopilot_rate_setpoint"][k, i] = autopilot.rate_setpoint
             log["autopilot_integral"][k, i] = autopilot.integral
+            log["autopilot_torque"][k, i] = autopilot.torque
+            log["gyro_readings"][k, i] = self.readings[i]
 
 
 class OffboardController:
@@ -283,6 +306,7 @@ class OffboardController:
         """The last cascade tick's :class:`~flypar.control.ControlOutput`."""
         self.setpoints: tuple[Setpoint, Setpoint] | None = None
         """The last setpoints sent."""
+        self._last_t: float | None = None
 
     @property
     def disturbance(self) -> np.ndarray | None:
@@ -344,21 +368,38 @@ class OffboardController:
         ``measured_at`` (9,) (s) timestamps each coordinate of ``q9_measured``: when it was
         taken (a motion capture's sample: its capture time), NaN for a coordinate with
         nothing new since the last update; ``None``: every coordinate taken at ``t``.
-        ``gyro`` (2, 3) (rad/s): the drones' latest gyro readings (body rates), or None;
-        ``gyro_at`` (s) when they were read (default ``t``).
+        ``gyro`` (2, 3) (rad/s): the drones' latest gyro readings, or None: each drone's body
+        rates in flypar's body frame (x forward, y left, z along the thrust: PX4's FRD rates
+        are (p, −q, −r) of these); ``gyro_at`` (s) when they were read (default ``t``).
+        ``reported_forces`` (8,) (N): drone 1's rotors 1–4, then drone 2's (docs/model.md's
+        "+" layout). ``t`` must not go back; a timestamp after ``t``, or more than
+        :data:`MEASUREMENT_AGE_MAX` before it, is refused (a ``ParameterError``).
         """
         from ..validation import as_vector
 
-        q9_measured = as_vector(q9_measured, 9, "q9_measured")
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not np.isfinite(t):
+            raise ParameterError("t", t, "must be a finite time (s)")
+        if self._last_t is not None and t < self._last_t:
+            raise ParameterError("t", t, f"goes back before the last update's {self._last_t:g} s")
         fresh = age = None
         if measured_at is not None:
             stamps = np.asarray(measured_at, dtype=float)
-            if stamps.shape != (9,) or np.any(stamps[np.isfinite(stamps)] > t + 1e-12):
+            fresh = ~np.isnan(stamps) if stamps.shape == (9,) else None
+            if fresh is None or not np.all(np.isfinite(stamps[fresh])):
                 raise ParameterError(
-                    "measured_at", measured_at, "must be 9 times (s) at or before t, NaN: none"
+                    "measured_at", measured_at, "must be 9 finite times (s), NaN: nothing new"
                 )
-            fresh = np.isfinite(stamps)
             age = np.where(fresh, t - np.where(fresh, stamps, t), 0.0)
+            if np.any(age < -1e-12) or np.any(age > MEASUREMENT_AGE_MAX):
+                raise ParameterError(
+                    "measured_at",
+                    measured_at,
+                    f"each must lie at or before t = {t:g} s and at most "
+                    f"{MEASUREMENT_AGE_MAX:g} s before it",
+                )
+            # what is not new is not read: a NaN there stands for "no measurement"
+            q9_measured = np.where(fresh, np.asarray(q9_measured, dtype=float), 0.0)
+        q9_measured = as_vector(q9_measured, 9, "q9_measured")
         if reported_forces is not None:
             reported_forces = as_vector(reported_forces, 8, "reported_forces")
         if reference is None:
@@ -371,6 +412,19 @@ class OffboardController:
             gyro = np.asarray(gyro, dtype=float)
             if gyro.shape != (2, 3) or not np.all(np.isfinite(gyro)):
                 raise ParameterError("gyro", gyro, "must be 2 × 3 finite body rates (rad/s)")
-        gyro_age = 0.0 if gyro_at is None else float(t - gyro_at)
+            if np.abs(gyro).max() > GYRO_RANGE:
+                raise ParameterError(
+                    "gyro", gyro, f"beyond a gyro's range (±{GYRO_RANGE:g} rad/s)"
+                )
+        gyro_age = 0.0
+        if gyro_at is not None:
+            gyro_age = t - float(gyro_at)
+            if not (np.isfinite(gyro_age) and 0.0 <= gyro_age + 1e-12 <= MEASUREMENT_AGE_MAX):
+                raise ParameterError(
+                    "gyro_at",
+                    gyro_at,
+                    f"must lie at or before t = {t:g} s, at most {MEASUREMENT_AGE_MAX:g} s before",
+                )
         self.estimate(q9_measured, reported_forces, fresh, age, gyro, gyro_age)
+        self._last_t = float(t)
         return self.control(reference)

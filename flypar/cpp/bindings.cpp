@@ -528,6 +528,8 @@ NB_MODULE(_kernel, m) {
             c.autopilot_rates = column<double>(log, "autopilot_rates", rows, 6);
             c.autopilot_rate_setpoint = column<double>(log, "autopilot_rate_setpoint", rows, 6);
             c.autopilot_integral = column<double>(log, "autopilot_integral", rows, 6);
+            c.autopilot_torque = column<double>(log, "autopilot_torque", rows, 6);
+            c.gyro_readings = column<double>(log, "gyro_readings", rows, 6);
             Autopilot& a = nb::cast<Autopilot&>(first);
             Autopilot& b = nb::cast<Autopilot&>(second);
             const size_t draws = rows / static_cast<size_t>(a.config().rate_ticks) + 1;

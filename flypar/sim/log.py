@@ -75,6 +75,16 @@ AUTOPILOT_COLUMNS = {
         "each autopilot's body-rate setpoint (its attitude loop's output)",
     ),
     "autopilot_integral": ((2, 3), "N·m", "each autopilot's rate-loop integral"),
+    "autopilot_torque": (
+        (2, 3),
+        "N·m",
+        "each autopilot's torque (its rate loop's, or the torque level's setpoint), body",
+    ),
+    "gyro_readings": (
+        (2, 3),
+        "rad/s",
+        "each gyro's last reading (bias and noise included), body: what the estimator fuses",
+    ),
 }
 
 

@@ -34,7 +34,7 @@ from ..control.cascade import CascadeController, ControllerSettings, Gains
 from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
-from ..control.offboard import Drones, Offboard, OffboardController
+from ..control.offboard import OFFBOARD_STD_FLOOR, Drones, Offboard, OffboardController
 from ..control.trajectory import SQUARE_START, Trajectory, hold, square
 from ..control.trajectory_template import moves
 from ..engine import (
@@ -508,7 +508,7 @@ class Run:
         parts = _Loop(
             Sensors(self.sensors),
             (CompiledEstimator if compiled else StateEstimator)(
-                self.sensors, offboard_dt, estimator
+                self.sensors, offboard_dt, estimator, None if drones is None else OFFBOARD_STD_FLOOR
             ),
             controller,
             disturbances,
@@ -575,7 +575,7 @@ def offboard_controller(
         settings = replace(settings, attitude_feedforward=offboard.attitude_feedforward)
     cascade = (CompiledController if compiled else CascadeController)(robot, settings)
     observer = (CompiledEstimator if compiled else StateEstimator)(
-        sensors or SensorSettings(), period, estimator or EstimatorSettings()
+        sensors or SensorSettings(), period, estimator or EstimatorSettings(), OFFBOARD_STD_FLOOR
     )
     return OffboardController(observer, cascade, offboard, trajectory)
 

@@ -72,9 +72,13 @@ def yaw_authority(result: Result) -> dict:
         (``None``, or the largest shortfall: ``drone``, ``time_s``, ``asked_N_m``, the bound
         on its side ``available_N_m``, and the range ``range_N_m`` [τz_min, τz_max] (N·m)).
     """
-    ranges = yaw_moment_range(result.params, result.thrusts, result.torques)
+    thrusts, torques = result.thrusts, result.torques
+    if result.autopilot is not None:  # what the autopilots asked of their rotors
+        thrusts = result.autopilot["setpoint_thrust"]
+        torques = result.autopilot["autopilot_torque"].reshape(len(result.t), 6)
+    ranges = yaw_moment_range(result.params, thrusts, torques)
     low, high = ranges[..., 0], ranges[..., 1]
-    asked = result.torques[:, [2, 5]]
+    asked = torques[:, [2, 5]]
     short = np.where(asked > high, asked - high, low - asked)
     short = np.where((low <= 0.0) & (high >= 0.0), np.maximum(short, 0.0), 0.0)
     rows = np.flatnonzero((short > 0.0).any(axis=1))

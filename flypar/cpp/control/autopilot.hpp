@@ -59,6 +59,7 @@ class Autopilot {
     const int k = k_++;
     if (sp.level == SetpointLevel::torque) {
       if (k % c_.rate_ticks == 0) {
+        filter_gyro(gyro);  // the rate loop is bypassed, its gyro still filtered
         torque_ = sp.torque;
         rotor_forces_ = mix(sp.thrust, torque_);
       }
@@ -98,7 +99,8 @@ class Autopilot {
   }
 
   // Autopilot.rate_loop: the PID on the filtered gyro.
-  Vec3 rate_loop(const Vec3& gyro, const Vec3& rate_setpoint) {
+  // Autopilot._filter_gyro: the reading into rates(); the D term's filtered ω̇.
+  Vec3 filter_gyro(const Vec3& gyro) {
     if (!started_) {
       gyro_filter_.reset(gyro);
       d_filter_.reset(Vec3::Zero());
@@ -108,6 +110,11 @@ class Autopilot {
     rates_ = gyro_filter_(gyro);
     const Vec3 acceleration = d_filter_((rates_ - previous_rates_) / c_.rate_dt);
     previous_rates_ = rates_;
+    return acceleration;
+  }
+
+  Vec3 rate_loop(const Vec3& gyro, const Vec3& rate_setpoint) {
+    const Vec3 acceleration = filter_gyro(gyro);
     const Vec3 error = rate_setpoint - rates_;
     integral_ = (integral_ + c_.inertia.cwiseProduct(c_.k_i).cwiseProduct(error) * c_.rate_dt)
                     .cwiseMax(-c_.integrator_limit)
@@ -118,12 +125,12 @@ class Autopilot {
     return torque;
   }
 
-  // Autopilot.mix: the four rotor forces, the yaw giving way first, clipped.
+  // Autopilot.mix: the four rotor forces, the yaw giving way first (the plant clips the rest).
   Vec4 mix(double thrust, const Vec3& torque) const {
     const Vec4 forces = c_.mixer.inverse * Vec4(thrust, torque[0], torque[1], torque[2]);
     Vec8 both;
     both << forces, forces;
-    return c_.mixer.clip(c_.mixer.yaw_gives_way(both)).head<4>();
+    return c_.mixer.yaw_gives_way(both).head<4>();
   }
 
   int k() const { return k_; }

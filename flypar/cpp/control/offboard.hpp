@@ -49,7 +49,7 @@ struct AutopilotColumns {
   double *setpoint_attitude = nullptr, *setpoint_rates = nullptr, *setpoint_thrust = nullptr;
   double *setpoint_torque = nullptr, *autopilot_rates = nullptr,
          *autopilot_rate_setpoint = nullptr;
-  double *autopilot_integral = nullptr;
+  double *autopilot_integral = nullptr, *autopilot_torque = nullptr, *gyro_readings = nullptr;
 };
 
 // flypar.control.offboard.gyro_rates: the rates of q9 both drones' gyros measure (NaN: none).
@@ -142,6 +142,8 @@ class Drones {
       Eigen::Map<Vec3>(c.autopilot_rates + 3 * r) = a.rates();
       Eigen::Map<Vec3>(c.autopilot_rate_setpoint + 3 * r) = a.rate_setpoint();
       Eigen::Map<Vec3>(c.autopilot_integral + 3 * r) = a.integral();
+      Eigen::Map<Vec3>(c.autopilot_torque + 3 * r) = a.torque();
+      Eigen::Map<Vec3>(c.gyro_readings + 3 * r) = readings_[i];
     }
   }
 
