@@ -482,12 +482,13 @@ class Run:
         plant.reset(start_q9)
         estimator = self.vehicle.estimator or EstimatorSettings()
         settings = self.controller_settings()
-        offboard, drones, offboard_dt = self.vehicle.offboard, None, options.dt
+        offboard, computer, drones = self.vehicle.offboard, None, None
         if offboard is not None:  # the offboard computer's estimator and cascade, at its rate
-            offboard_dt = offboard.ticks(options.dt) * options.dt
-            settings = replace(settings, dt=offboard_dt)
-            if offboard.attitude_feedforward is not None:
-                settings = replace(settings, attitude_feedforward=offboard.attitude_feedforward)
+            computer = offboard_controller(
+                robot, offboard, settings, estimator, self.sensors, trajectory, self.engine,
+                options.dt,
+            )  # fmt: skip
+            controller, observer = computer.cascade, computer.estimator
             inertia = offboard.autopilot.inertia
             if inertia is None:
                 inertia = tuned_inertia(tick_terms(robot, start_q9, np.zeros(9)))
@@ -499,17 +500,21 @@ class Run:
                 self.sensors.seed,
                 CompiledAutopilot if compiled else Autopilot,
             )
-        if settings is None:
-            controller = CustomController(robot, self.vehicle.controller, options.dt)
         else:
-            controller = (CompiledController if compiled else CascadeController)(robot, settings)
+            observer = (CompiledEstimator if compiled else StateEstimator)(
+                self.sensors, options.dt, estimator
+            )
+            if settings is None:
+                controller = CustomController(robot, self.vehicle.controller, options.dt)
+            else:
+                controller = (CompiledController if compiled else CascadeController)(
+                    robot, settings
+                )
         # the coloured-noise force and the Dryden turbulence's drag: one object, or None
         wind = drone_wind(disturbances, options.dt, self.sensors.seed)
         parts = _Loop(
             Sensors(self.sensors),
-            (CompiledEstimator if compiled else StateEstimator)(
-                self.sensors, offboard_dt, estimator, None if drones is None else OFFBOARD_STD_FLOOR
-            ),
+            observer,
             controller,
             disturbances,
             wind,
@@ -518,10 +523,7 @@ class Run:
             self.world.force_function(),
             drones,
         )
-        if drones is not None:
-            parts.offboard = OffboardController(
-                parts.observer, controller, self.vehicle.offboard, trajectory
-            )
+        parts.offboard = computer
         n = int(round(options.duration / options.dt))
         sensing = self.sensors
         if sensing.mocap_rate is not None:  # the motion capture's samples, taken and received
@@ -552,13 +554,14 @@ def offboard_controller(
     sensors: SensorSettings | None = None,
     trajectory=None,
     engine: str = "compiled",
+    dt: float = SimulationOptions.dt,
 ) -> OffboardController:
     """The offboard computer's controller, to drive from one's own loop (a ROS 2 node, a
     MAVLink script): :class:`~flypar.control.offboard.OffboardController` of ``robot``
     (default: docs/model.md's) at ``offboard``'s outer rate, with the cascade of
     ``controller`` (default the paper's) and the estimator of ``estimator``, tuned for
-    ``sensors``, in the compiled engine or the Python reference. The simulated autopilot
-    mode builds the same object.
+    ``sensors``, in the compiled engine or the Python reference; ``dt`` (s) is the period
+    the outer rate divides. The simulated autopilot mode builds its controller here.
 
     >>> import flypar
     >>> controller = flypar.offboard_controller(trajectory=flypar.hold([0.0, 1.5, 1.0472, 1.0472]))
@@ -569,7 +572,7 @@ def offboard_controller(
     robot = load_robot() if robot is None else robot
     offboard = Offboard() if offboard is None else offboard
     compiled = check_engine(engine) == "compiled"
-    period = offboard.ticks(SimulationOptions.dt) * SimulationOptions.dt
+    period = offboard.ticks(dt) * dt
     settings = replace(controller or ControllerSettings(), dt=period)
     if offboard.attitude_feedforward is not None:
         settings = replace(settings, attitude_feedforward=offboard.attitude_feedforward)
