@@ -12,6 +12,11 @@ template <int N>
 Eigen::Map<Eigen::Matrix<double, N, 1>> row(double* column, int k) {
   return Eigen::Map<Eigen::Matrix<double, N, 1>>(column + static_cast<std::ptrdiff_t>(k) * N);
 }
+// _effector_error: the tool's distance (m) from its desired (0, y^d, z^d).
+double tool_error(const Vec9& q9, const Vec4& desired) {
+  return std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
+                   (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
+}
 template <int N>
 Eigen::Map<const Eigen::Matrix<double, N, 1>> row(const double* column, int k) {
   return Eigen::Map<const Eigen::Matrix<double, N, 1>>(column +
@@ -30,8 +35,7 @@ Loop::Loop(Cascade& cascade, Estimator& estimator, Plant& plant, const LoopInput
       task_(task) {}
 
 bool Loop::out_of_bounds(int k, const Vec9& q9, const Vec4& desired, double& error) {
-  error = std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
-                    (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
+  error = tool_error(q9, desired);
   if (error > in_.divergence_bound) {
     failure_ = LoopFailure{k, "tracking_error", "", error};
     return true;
@@ -171,7 +175,14 @@ bool Loop::tick(int k) {
       tool_force_estimate_ = cascade_.unexplained_tool_force(*b);
     }
   }
-  log_.t[k] = t;
+  log_row(k, q9, v9, desired, error);
+  return true;
+}
+
+// SimulationLoop.tick's row, the columns every tick writes (an outer period's or not: between
+// two, the estimator and the cascade's output hold, and so do their columns).
+void Loop::log_row(int k, const Vec9& q9, const Vec9& v9, const Vec4& desired, double error) {
+  log_.t[k] = k * in_.dt;
   row<9>(log_.q, k) = q9;
   row<9>(log_.v, k) = v9;
   row<9>(log_.q_estimated, k) = estimator_.q;
@@ -186,9 +197,8 @@ bool Loop::tick(int k) {
   for (int j = 0; j < 4; ++j) q_p_error[j] = q9[Q_P[j]] - desired[j];
   row<2>(log_.drone_rates, k) = Vec2(v9[PHI1], v9[PHI2]);
   log_.loop_residual[k] = plant_.residual;
-  if (b != nullptr) row<9>(log_.disturbance_estimated, k) = *b;
+  if (estimator_.disturbance) row<9>(log_.disturbance_estimated, k) = estimator_.b;
   log_.effector_error[k] = error;
-  return true;
 }
 
 bool Loop::advance(int k) {
@@ -218,8 +228,7 @@ bool Loop::advance(int k) {
 void Loop::held_tick(int k, const Vec9& q9, const Vec9& v9, Vec4 desired, double error) {
   if (task_ != nullptr) {
     desired = desired_;
-    error = std::sqrt(q9[X] * q9[X] + (q9[Y] - desired[0]) * (q9[Y] - desired[0]) +
-                      (q9[Z] - desired[1]) * (q9[Z] - desired[1]));
+    error = tool_error(q9, desired);
   }
   if (!plant_.walls().empty()) {
     row<3>(log_.contact_force, k) = plant_.contact_force();
@@ -231,25 +240,8 @@ void Loop::held_tick(int k, const Vec9& q9, const Vec9& v9, Vec4 desired, double
   }
   command_ = drones_->step(q9, v9);
   drones_->record(k);
-  log_.t[k] = k * in_.dt;
-  row<9>(log_.q, k) = q9;
-  row<9>(log_.v, k) = v9;
   row<9>(log_.q_measured, k) = row<9>(log_.q_measured, k - 1);
-  row<9>(log_.q_estimated, k) = row<9>(log_.q_estimated, k - 1);
-  row<9>(log_.v_estimated, k) = row<9>(log_.v_estimated, k - 1);
-  row<4>(log_.q_p_desired, k) = desired;
-  row<2>(log_.roll_desired, k) = out_.attitude_desired.tail<2>();
-  row<4>(log_.attitude_desired, k) = out_.attitude_desired;
-  row<2>(log_.thrusts, k) = out_.thrusts;
-  row<6>(log_.torques, k) = out_.torques;
-  row<8>(log_.rotor_forces_commanded, k) = command_;
-  auto q_p_error = row<4>(log_.q_p_error, k);
-  for (int j = 0; j < 4; ++j) q_p_error[j] = q9[Q_P[j]] - desired[j];
-  row<2>(log_.drone_rates, k) = Vec2(v9[PHI1], v9[PHI2]);
-  log_.loop_residual[k] = plant_.residual;
-  if (estimator_.disturbance)
-    row<9>(log_.disturbance_estimated, k) = row<9>(log_.disturbance_estimated, k - 1);
-  log_.effector_error[k] = error;
+  log_row(k, q9, v9, desired, error);
 }
 
 ActionStep Loop::act(int k, int count, const Vec8& action, bool residual, double force_max) {

@@ -104,6 +104,8 @@ class Loop {
   void last_row(int k);  // SimulationLoop.last_row
   // SimulationLoop.tick between two outer periods: the offboard outputs held, the drones fly
   void held_tick(int k, const Vec9& q9, const Vec9& v9, Vec4 desired, double error);
+  // the row's columns every tick writes, at the estimator's and the cascade's last state
+  void log_row(int k, const Vec9& q9, const Vec9& v9, const Vec4& desired, double error);
 
   Cascade& cascade_;
   Estimator& estimator_;
