@@ -347,18 +347,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     offboard = _offboard(args)
     if offboard is not None:
         extra["offboard"] = offboard
-    if args.mocap_rate is not None or args.mocap_latency is not None:
-        from .world.sensors import ENCODER_COUNTS, SensorSettings
-
-        if args.mocap_rate is None:
-            raise InputError("--mocap-latency is the motion capture's: give --mocap-rate with it")
-        extra["sensors"] = SensorSettings(
-            noise=args.noise,
-            encoder_counts=None if args.noise == 0 else ENCODER_COUNTS,
-            seed=args.seed,
-            mocap_rate=args.mocap_rate,
-            mocap_latency=args.mocap_latency or 0.0,
-        )
+    sensors = _sensors(args)
+    if sensors is not None:
+        extra["sensors"] = sensors
     if scenario == "push":
         extra.update(_push_options(args))
     elif args.out_of_plane:  # its controller (with the gains asked for) and estimator
@@ -446,22 +437,37 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 def _push_options(args: argparse.Namespace) -> dict:
     """simulate()'s push options from the push command's flags."""
     from .control.interaction import push_wall
-    from .world.sensors import SensorSettings
 
     wall = push_wall(
         stiffness=args.wall_stiffness, damping=args.wall_damping, friction=args.friction
     )
-    options = {"environment": [wall], "force": args.force, "mode": args.mode}
-    if args.no_force_sensor or args.force_noise is not None:
-        noise = 0.05 if args.force_noise is None else args.force_noise
-        options["sensors"] = SensorSettings(
-            noise=args.noise,
-            encoder_counts=None if args.noise == 0 else SensorSettings.encoder_counts,
-            seed=args.seed,
-            force_sensor=not args.no_force_sensor,
-            force_noise=noise,
+    return {"environment": [wall], "force": args.force, "mode": args.mode}
+
+
+def _sensors(args: argparse.Namespace):
+    """The :class:`SensorSettings` of a run's flags (--noise, --seed, the motion capture's,
+    the push's force sensor), or None where they are simulate()'s own."""
+    from .world.sensors import SensorSettings
+
+    fields = {}
+    if args.mocap_rate is not None or args.mocap_latency is not None:
+        if args.mocap_rate is None:
+            raise InputError("--mocap-latency is the motion capture's: give --mocap-rate with it")
+        fields.update(mocap_rate=args.mocap_rate, mocap_latency=args.mocap_latency or 0.0)
+    no_sensor = getattr(args, "no_force_sensor", False)  # the push's flags
+    force_noise = getattr(args, "force_noise", None)
+    if no_sensor or force_noise is not None:
+        fields.update(
+            force_sensor=not no_sensor, force_noise=0.05 if force_noise is None else force_noise
         )
-    return options
+    if not fields:
+        return None
+    return SensorSettings(
+        noise=args.noise,
+        encoder_counts=None if args.noise == 0 else SensorSettings.encoder_counts,
+        seed=args.seed,
+        **fields,
+    )
 
 
 def _add_push_flags(parser: argparse.ArgumentParser) -> None:
