@@ -139,3 +139,18 @@ def test_the_gyros_measure_the_rolls_pitch_and_yaw_rates():
         then = 1.0 + 4e-3 * 2.0 - 0.002 * 2.0  # the estimate 2 ms before this update
         assert v[7] == pytest.approx(1.008 + 0.5 * (0.3 - then))
         assert v[0] == pytest.approx(1.008)  # no gyro measures x
+
+
+def test_the_push_keeps_the_motion_capture_beside_its_force_sensor_flags(tmp_path):
+    """--mocap-rate and --no-force-sensor together: one SensorSettings carries both."""
+    import json
+
+    from flypar.cli import main
+
+    out = tmp_path / "push"
+    assert main(["push", "--no-force-sensor", "--mocap-rate", "120", "--duration", "0.2",
+                 "--out", str(out), "--quiet"]) == 0  # fmt: skip
+    with np.load(out / "log.npz") as log:  # the capture's coordinates hold between samples
+        held = log["q_measured"][1:8, list(MOCAP_COORDINATES)]
+        assert np.all(held == log["q_measured"][0, list(MOCAP_COORDINATES)])
+    assert json.loads((out / "summary.json").read_text())["force_sensor"] is False
