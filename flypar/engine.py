@@ -398,10 +398,17 @@ class CompiledEstimator:
         """The estimated unexplained acceleration (9,) (m/s², rad/s²); zeros when off."""
         return self.kernel.b
 
-    def fuse_rates(self, rates: ArrayLike, gain: ArrayLike, age: float = 0.0) -> np.ndarray:
+    @property
+    def rate_bias(self) -> np.ndarray:
+        """The estimated bias (9,) of the measured rates (rad/s)."""
+        return self.kernel.rate_bias
+
+    def fuse_rates(
+        self, rates: ArrayLike, gain: ArrayLike, age: float = 0.0, bias_gain: float = 0.0
+    ) -> np.ndarray:
         """As the reference's: the rates corrected towards measured ones (NaN: none)."""
         rates = np.asarray(rates, dtype=float).reshape(9)  # NaN: not measured
-        self.kernel.fuse_rates(rates, as_vector(gain, 9, "gain"), float(age))
+        self.kernel.fuse_rates(rates, as_vector(gain, 9, "gain"), float(age), float(bias_gain))
         return self.kernel.v
 
     def reset(self, q9: ArrayLike, v9: ArrayLike | None = None) -> None:

@@ -300,13 +300,13 @@ def _autopilot_square(rate, level="torque", **options):
 @pytest.mark.parametrize("rate, bound", [(250.0, 2.0), (100.0, 3.0), (50.0, 6.0)])
 def test_the_square_on_autopilots_at_each_outer_rate(rate, bound):
     """Torque setpoints (the default level): ≤ 2, 3 and 6 mm at 250, 100 and 50 Hz (measured
-    1.01, 1.33 and 1.65 mm); the direct mode at 1 kHz gives 1.2 mm with these rotors."""
+    1.02, 1.34 and 1.58 mm); the direct mode at 1 kHz gives 1.2 mm with these rotors."""
     assert _autopilot_square(rate) <= bound
 
 
 def test_attitude_and_thrust_alone_fly_the_square():
     """SET_ATTITUDE_TARGET's attitude and thrust and nothing else, at 100 Hz: the chain's load
-    torque is held by the autopilots' integrals alone, ≤ 10 mm (measured 6.3)."""
+    torque is held by the autopilots' integrals alone, ≤ 10 mm (measured 6.2)."""
     assert _autopilot_square(100.0, "attitude") <= 10.0
 
 

@@ -135,10 +135,21 @@ def test_the_gyros_measure_the_rolls_pitch_and_yaw_rates():
     for estimator in (StateEstimator(LAB, 4e-3), CompiledEstimator(LAB, 4e-3)):
         estimator.reset(np.zeros(9), np.ones(9))
         estimator.update(np.zeros(9), np.full(9, 2.0), np.zeros(9, dtype=bool))
-        v = estimator.fuse_rates(rates, gain, age=0.002)
+        v = estimator.fuse_rates(rates, gain, age=0.002, bias_gain=0.25)
         then = 1.0 + 4e-3 * 2.0 - 0.002 * 2.0  # the estimate 2 ms before this update
         assert v[7] == pytest.approx(1.008 + 0.5 * (0.3 - then))
         assert v[0] == pytest.approx(1.008)  # no gyro measures x
+        assert estimator.rate_bias[7] == pytest.approx(0.25 * (0.3 - then))
+        assert estimator.rate_bias[0] == 0.0
+
+
+def test_a_biased_gyro_is_taken_less_its_bias():
+    """Gyros biased by 0.01 rad/s on every axis: the estimate of their bias (0.1 s) keeps
+    the square at 100 Hz within 2 mm (measured 1.42; 7.3 without the estimate)."""
+    biased = flypar.AutopilotSettings(gyro_bias=(0.01, -0.01, 0.005))
+    offboard = flypar.Offboard(outer_rate=100.0, autopilot=biased)
+    result = flypar.simulate("square", params=LAGGING, offboard=offboard)
+    assert result.summary["effector_error_mm"]["rms"] <= 2.0
 
 
 def test_the_push_keeps_the_motion_capture_beside_its_force_sensor_flags(tmp_path):

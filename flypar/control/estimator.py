@@ -327,18 +327,25 @@ class StateEstimator:
         self.predicted: np.ndarray | None = None
         """The model's q̈9 for the command in force until the next measurement (set by the loop)."""
         self.last_acceleration = np.zeros(9)
+        self.rate_bias = np.zeros(9)
+        """(9,) the estimated bias of the measured rates (:meth:`fuse_rates`) (rad/s)."""
         """(9,) the acceleration (the model's and b) the last update predicted with."""
         self._started = False
 
-    def fuse_rates(self, rates: np.ndarray, gain: np.ndarray, age: float = 0.0) -> np.ndarray:
+    def fuse_rates(
+        self, rates: np.ndarray, gain: np.ndarray, age: float = 0.0, bias_gain: float = 0.0
+    ) -> np.ndarray:
         """Correct the estimated rates (9,) towards measured ones ``rates`` (9,) (rad/s; NaN
         where nothing measures them) by ``gain`` (9,) (:func:`rate_gain`): the drones' gyros
         between two motion-capture samples. ``age`` (s): how old the rates are, compared with
-        the estimate as it was then, ``q̇ − age q̈``. Returns the rates estimated."""
+        the estimate as it was then, ``q̇ − age q̈``. The measured rates are taken less their
+        estimated bias :attr:`rate_bias`, which follows the innovation by ``bias_gain`` per
+        call (the positions' updates make it observable). Returns the rates estimated."""
         measured = np.isfinite(rates)
         then = self.v - age * self.last_acceleration
-        corrected = self.v + gain * (np.where(measured, rates, 0.0) - then)
-        self.v = np.where(measured, corrected, self.v)
+        innovation = np.where(measured, np.where(measured, rates, 0.0) - self.rate_bias - then, 0.0)
+        self.v = self.v + gain * innovation
+        self.rate_bias = self.rate_bias + bias_gain * innovation
         return self.v.copy()
 
     def reset(self, q9: np.ndarray, v9: np.ndarray | None = None) -> None:
@@ -346,6 +353,7 @@ class StateEstimator:
         self.q = np.array(q9, dtype=float)
         self.v = np.zeros(9) if v9 is None else np.array(v9, dtype=float)
         self.b = np.zeros(9)
+        self.rate_bias = np.zeros(9)
         self._started = True
 
     def update(

@@ -49,6 +49,11 @@ OFFBOARD_STD_FLOOR = 1e-6
 OUTER_RATE_MIN = 25.0
 #: Oldest measurement (s) an update takes: an older one is not a measurement of now.
 MEASUREMENT_AGE_MAX = 1.0
+#: Time constant (s) of the estimate of the gyros' bias: the crossover of a complementary
+#: filter, below about 1/(2π · 0.1 s) = 1.6 Hz the rates follow the positions' updates, above
+#: it the gyros. With a 0.01 rad/s bias, 1 s let it through (3.5 mm at 100 Hz against 1.3
+#: without a bias), 0.1 s does not (1.4 mm) (docs/autopilot.md, "The drones' gyros").
+GYRO_BIAS_TIME = 0.1
 #: Largest body rate (rad/s) a gyro reads (2000 °/s, a MEMS gyro's range).
 GYRO_RANGE = 35.0
 
@@ -302,6 +307,8 @@ class OffboardController:
             self.rate_gain = np.array(
                 [rate_gain(self.period, stds[k], process[k]) for k in range(9)]
             )
+        self.bias_gain = self.period / GYRO_BIAS_TIME
+        """The gain per period of the estimate of the gyros' bias (:data:`GYRO_BIAS_TIME`)."""
         self.output = None
         """The last cascade tick's :class:`~flypar.control.ControlOutput`."""
         self.setpoints: tuple[Setpoint, Setpoint] | None = None
@@ -336,7 +343,7 @@ class OffboardController:
         q, v = e.update(q9_measured, e.predicted, fresh, age)
         if gyro is not None and self.rate_gain is not None:
             rates = gyro_rates(q, np.asarray(gyro, dtype=float))
-            v = e.fuse_rates(rates, self.rate_gain, gyro_age)
+            v = e.fuse_rates(rates, self.rate_gain, gyro_age, self.bias_gain)
         return q, v
 
     def control(self, reference, contact=None, tool_force=None) -> tuple[Setpoint, Setpoint]:

@@ -312,7 +312,9 @@ NB_MODULE(_kernel, m) {
           },
           "measured"_a, "acceleration"_a.none() = nb::none(), "fresh"_a.none() = nb::none(),
           "age"_a.none() = nb::none())
-      .def("fuse_rates", &Estimator::fuse_rates, "rates"_a, "gain"_a, "age"_a = 0.0)
+      .def("fuse_rates", &Estimator::fuse_rates, "rates"_a, "gain"_a, "age"_a = 0.0,
+           "bias_gain"_a = 0.0)
+      .def_ro("rate_bias", &Estimator::rate_bias)
       .def_ro("q", &Estimator::q)
       .def_ro("v", &Estimator::v)
       .def_ro("b", &Estimator::b)
@@ -516,7 +518,7 @@ NB_MODULE(_kernel, m) {
           "set_drones",
           [](LoopHolder& h, nb::object first, nb::object second, int level, int ticks,
              std::optional<Vec3> lead, const Vec3& gyro_bias, double gyro_noise, Array draws_first,
-             Array draws_second, nb::dict log, std::optional<Vec9> rate_gain) {
+             Array draws_second, nb::dict log, std::optional<Vec9> rate_gain, double bias_gain) {
             if (ticks < 1) throw std::invalid_argument("ticks must be >= 1");
             if (level < 0 || level > 2) throw std::invalid_argument("level must be 0, 1 or 2");
             const size_t rows = nb::len(nb::object(log["t"]));
@@ -543,10 +545,11 @@ NB_MODULE(_kernel, m) {
             h.keep.append(draws_first);
             h.keep.append(draws_second);
             h.keep.append(log);
-            h.loop->set_drones(h.drones.get(), rate_gain ? &*rate_gain : nullptr);
+            h.loop->set_drones(h.drones.get(), rate_gain ? &*rate_gain : nullptr, bias_gain);
           },
           "first"_a, "second"_a, "level"_a, "ticks"_a, "lead"_a.none(), "gyro_bias"_a,
-          "gyro_noise"_a, "draws_first"_a, "draws_second"_a, "log"_a, "rate_gain"_a.none())
+          "gyro_noise"_a, "draws_first"_a, "draws_second"_a, "log"_a, "rate_gain"_a.none(),
+          "bias_gain"_a = 0.0)
       .def(
           "set_mocap",
           [](LoopHolder& h, nb::ndarray<int64_t, nb::numpy, nb::c_contig> taken,

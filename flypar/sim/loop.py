@@ -525,6 +525,7 @@ class CompiledLoop(SimulationLoop):
             draws[1],
             self.log,
             self.parts.offboard.rate_gain,
+            self.parts.offboard.bias_gain,
         )
 
     def _run(self, end: int) -> None:

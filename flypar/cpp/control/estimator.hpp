@@ -25,6 +25,7 @@ class Estimator {
     q = q9;
     v = v9;
     b.setZero();
+    rate_bias.setZero();
     started = true;
   }
   // StateEstimator.update: fuse one measurement; `acceleration` the model's q̈9 (or null);
@@ -58,10 +59,15 @@ class Estimator {
 
   // StateEstimator.fuse_rates: the estimated rates corrected towards measured ones (NaN: none).
   // `age` (s): how old the rates are, compared with the estimate then, q̇ − age q̈.
-  void fuse_rates(const Vec9& rates, const Vec9& gain, double age = 0.0) {
+  // The measured rates are taken less their estimated bias, which follows the innovation.
+  void fuse_rates(const Vec9& rates, const Vec9& gain, double age = 0.0, double bias_gain = 0.0) {
     const Vec9 then = v - age * last_acceleration;
-    for (int k = 0; k < 9; ++k)
-      if (std::isfinite(rates[k])) v[k] = v[k] + gain[k] * (rates[k] - then[k]);
+    for (int k = 0; k < 9; ++k) {
+      if (!std::isfinite(rates[k])) continue;
+      const double innovation = rates[k] - rate_bias[k] - then[k];
+      v[k] = v[k] + gain[k] * innovation;
+      rate_bias[k] = rate_bias[k] + bias_gain * innovation;
+    }
   }
 
   Vec9 position_gain = Vec9::Zero(), velocity_gain = Vec9::Zero();
@@ -69,7 +75,8 @@ class Estimator {
   bool disturbance = true;
   double dt = 1e-3;
   Vec9 q = Vec9::Zero(), v = Vec9::Zero(), b = Vec9::Zero();
-  Vec9 last_acceleration = Vec9::Zero();  // what the last update predicted with (model's + b)
+  Vec9 last_acceleration = Vec9::Zero();
+  Vec9 rate_bias = Vec9::Zero();  // StateEstimator.rate_bias  // what the last update predicted with (model's + b)
   bool started = false;
 };
 

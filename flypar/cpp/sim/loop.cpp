@@ -116,7 +116,7 @@ bool Loop::tick(int k) {
                     mocap ? &age : nullptr);
   if (drones_ != nullptr && fuse_gyros_ && drones_->read() && estimator_.started)
     estimator_.fuse_rates(gyro_rates(estimator_.q, drones_->readings()), rate_gain_,
-                          k * in_.dt - drones_->read_at() * in_.dt);
+                          k * in_.dt - drones_->read_at() * in_.dt, bias_gain_);
   const Vec9* b = estimator_.disturbance ? &estimator_.b : nullptr;
   Vec3 F_seen;
   const Vec3* tool_force = nullptr;

@@ -81,10 +81,11 @@ class Loop {
   // drones->ticks() periods, the drones' autopilots every period. `drones` must outlive
   // the loop; null: the direct mode.
   // `rate_gain` (or null: none): the gyros' rates fused into the estimate (Offboard.fuse_gyros).
-  void set_drones(Drones* drones, const Vec9* rate_gain = nullptr) {
+  void set_drones(Drones* drones, const Vec9* rate_gain = nullptr, double bias_gain = 0.0) {
     drones_ = drones;
     fuse_gyros_ = rate_gain != nullptr;
     if (fuse_gyros_) rate_gain_ = *rate_gain;
+    bias_gain_ = bias_gain;
   }
   // A motion capture (flypar.world.sensors.mocap_schedule): the tick each sample is taken at,
   // the newest sample received at each tick (or -1), one noise row (9) per sample used (or
@@ -123,6 +124,7 @@ class Loop {
   Vec4 desired_ = Vec4::Zero();  // the last outer period's q_p^d (the push's between them)
   bool fuse_gyros_ = false;
   Vec9 rate_gain_ = Vec9::Zero();
+  double bias_gain_ = 0.0;
   const int64_t *mocap_taken_ = nullptr, *mocap_fresh_ = nullptr;
   const double* mocap_noise_ = nullptr;
   int64_t mocap_uses_ = 0;
