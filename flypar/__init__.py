@@ -38,6 +38,7 @@ from .errors import (
     SingularityError,
     TrajectoryError,
 )
+from .planning import Plan, PlanLimits, ShapedTrajectory, load_plan, plan
 from .robot.capability import force_capability
 from .robot.equilibrium import HoverEquilibrium, hover_equilibrium
 from .robot.model import COORDINATES, Q_P, default_configuration
@@ -99,6 +100,8 @@ __all__ = [
     "ModelMismatchError",
     "OutputError",
     "ParameterError",
+    "Plan",
+    "PlanLimits",
     "Plant",
     "PushPlan",
     "Q_P",
@@ -108,6 +111,7 @@ __all__ = [
     "RobotParams",
     "SchedulerError",
     "SensorSettings",
+    "ShapedTrajectory",
     "SimulationError",
     "SimulationLoop",
     "SimulationOptions",
@@ -121,8 +125,10 @@ __all__ = [
     "force_capability",
     "hold",
     "hover_equilibrium",
+    "load_plan",
     "load_robot",
     "out_of_plane_settings",
+    "plan",
     "push_wall",
     "simulate",
     "square",

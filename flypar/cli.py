@@ -344,6 +344,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     (params, plant_params), gains = _robot_and_plant(args), _load_gains(args)
     disturbances = _disturbances(args)
     extra = {"t_e": args.te} if scenario == "square" else {}  # the others have no --te
+    if scenario == "square" and args.plan is not None:  # the planner's shapes (flypar plan)
+        extra["trajectory"] = _planned_square(args, params)
     offboard = _offboard(args)
     if offboard is not None:
         extra["offboard"] = offboard
@@ -396,6 +398,43 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"wrote {', '.join(sorted(p.name for p in paths.values()))} to {out}/")
     if args.viz:
         _serve(result)
+    return 0
+
+
+def _planned_square(args: argparse.Namespace, params):
+    """The square's trajectory of ``--plan``: read from its FILE, or planned now at --te."""
+    from .planning import load_plan, plan
+    from .robot.robot import load_robot
+
+    if args.plan != "now":
+        return load_plan(args.plan)
+    result = plan(robot=load_robot(params), t_e=args.te)
+    peak = result.peak_rotor_force
+    print(f"planned the square's shapes at t_e = {args.te:g} s: peak rotor force {peak:.2f} N")
+    return result.trajectory
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from .planning import fastest, plan, save_plan
+    from .robot.robot import load_robot
+    from .sim.output import prepare_folder
+    from .viz.plots import figure_plan
+
+    robot = load_robot(_load_params(args))
+    out = prepare_folder(args.out, overwrite=True, markers=("plan.json",))
+    out.mkdir(parents=True, exist_ok=True)
+    options = {"robot": robot, "objective": args.objective, "shaped": args.shaped}
+    if args.fastest:
+        print("searching the shortest edge time with feasible shapes (bisection)…", flush=True)
+        result = fastest(**options, low=args.fastest_low, high=args.te)
+    else:
+        result = plan(t_e=args.te, **options)
+    path = save_plan(result, out / "plan.json")
+    figure = figure_plan(result, robot.params.rotor_force_min, robot.params.rotor_force_max)
+    figure.savefig(out / "plan_margin.png", dpi=120)
+    for name, value in result.summary().items():
+        print(f"{name}: {value}")
+    print(f"wrote {path.name}, plan_margin.png to {out}/; fly it: flypar square --plan {path}")
     return 0
 
 
@@ -643,6 +682,14 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
             default=3.0,
             metavar="S",
             help="time per edge of the square (s, default 3)",
+        )
+        parser.add_argument(
+            "--plan",
+            nargs="?",
+            const="now",
+            metavar="FILE",
+            help="fly the planner's chain shapes: those of FILE (written by `flypar plan`), "
+            "or, without FILE, planned now at --te",
         )
     parser.add_argument(
         "--noise",
@@ -920,6 +967,7 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     _add_run_commands(command)
+    _add_plan_command(command)
     _add_capability_command(command)
     _add_replay_commands(command)
     _add_sweep_command(command)
@@ -943,6 +991,43 @@ def _add_run_commands(command) -> None:
     )
     _add_run_flags(p, "push")
     _add_push_flags(p)
+
+
+def _add_plan_command(command) -> None:
+    """``plan``: the square's chain shapes chosen for the rotors (flypar.plan)."""
+    p = command(
+        "plan",
+        _cmd_plan,
+        "choose the square's chain shapes that keep the rotors farthest from their limits",
+    )
+    _add_params(p)
+    p.add_argument(
+        "--te", type=_positive, default=3.0, metavar="S", help="time per edge (s, default 3)"
+    )
+    p.add_argument(
+        "--objective",
+        choices=("peak", "margin"),
+        default="peak",
+        help="minimise the peak rotor force (default) or maximise the margin to both limits",
+    )
+    p.add_argument(
+        "--shaped", action="store_true", help="also shape each edge's middle (bumps in φ, q21)"
+    )
+    p.add_argument(
+        "--fastest",
+        action="store_true",
+        help="search the shortest edge time in [--fastest-low, --te] with feasible shapes",
+    )
+    p.add_argument(
+        "--fastest-low",
+        type=_positive,
+        default=0.9,
+        metavar="S",
+        help="the search's shortest edge time (s, default 0.9)",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", default="out/plan", help="output folder (default out/plan)"
+    )
 
 
 def _add_capability_command(command) -> None:

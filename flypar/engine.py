@@ -119,6 +119,21 @@ def compiled_robot(robot: Robot):
     return cached
 
 
+def compiled_chain_forces(robot: Robot):
+    """:data:`flypar.control.rolls.ChainForces` of ``robot`` in the kernel: F = M_t q̈_p + c_t
+    (N, 4) at desired chain states (N, 4) each (eq. 11), as the reference's
+    :func:`~flypar.control.rolls.python_chain_forces` computes them."""
+    evaluator = kernel().TermsEvaluator(compiled_robot(robot))
+
+    def chain_forces(q_p: np.ndarray, qd_p: np.ndarray, qdd_p: np.ndarray) -> np.ndarray:
+        out = np.empty((len(q_p), 4))
+        states = (np.ascontiguousarray(x, dtype=float) for x in (q_p, qd_p, qdd_p))
+        evaluator.chain_forces(*states, out)
+        return out
+
+    return chain_forces
+
+
 def _mixer(mixer: Mixer):
     compiled = kernel().Mixer()
     compiled.matrix, compiled.inverse = mixer.matrix, mixer.inverse
@@ -162,6 +177,7 @@ def controller_config(robot: Robot, settings: ControllerSettings, mixer: Mixer |
     config.sections = butterworth_sections(
         s.derivative_filter_order, s.derivative_cutoff_hz, 1.0 / s.dt
     )
+    config.exact_feedforward = s.attitude_feedforward == "exact"
     if s.attitude_feedforward == "reference":
         config.reference_feedforward = True
         config.reference_sections = butterworth_sections(
@@ -219,12 +235,21 @@ class CompiledController:
         disturbance: ArrayLike | None = None,
         contact: ContactReference | None = None,
         tool_force: ArrayLike | None = None,
+        rolls: ArrayLike | None = None,
     ) -> ControlOutput:
         """One tick, as :meth:`CascadeController.step <flypar.control.CascadeController.step>`."""
         reference = None if contact is None else _contact(contact, self._module)
         try:  # the kernel takes float arrays of the right shapes, and refuses NaN
             values = self.kernel.step(
-                q9, v9, q_p_desired, qd_p_desired, qdd_p_desired, disturbance, reference, tool_force
+                q9,
+                v9,
+                q_p_desired,
+                qd_p_desired,
+                qdd_p_desired,
+                disturbance,
+                reference,
+                tool_force,
+                rolls,
             )
         except OverflowError as exc:  # a state the cascade cannot invert: never a silent NaN
             raise SingularityError(f"{exc} (reset() it before its next tick)") from None
@@ -238,6 +263,7 @@ class CompiledController:
                 None if disturbance is None else _vector(disturbance, 9, "disturbance"),
                 reference,
                 None if tool_force is None else _vector(tool_force, 3, "tool_force"),
+                None if rolls is None else _vector(rolls, 6, "rolls"),
             )
         return _control_output(values, reference is not None)
 

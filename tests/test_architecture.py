@@ -15,6 +15,7 @@ LAYERS = (
     ("world",),
     ("control",),
     ("engine",),
+    ("planning",),
     ("viz",),
     ("sim",),
     ("studies",),

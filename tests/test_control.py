@@ -178,7 +178,13 @@ def test_estimator_beats_the_raw_measurement():
 
 # -- closed loop --------------------------------------------------------------
 def test_stabilisation_without_noise(robot_c):
-    result = flypar.simulate("stabilise", noise=0.0, robot=robot_c)
+    """The paper's §5.2 with its cascade; flypar's default (the exact rolls, which at rest
+    are eq. (25)'s and give the roll loop no feedforward) converges a little slower from
+    level drones: 1.4 µm left after 6 s."""
+    default = flypar.simulate("stabilise", noise=0.0, robot=robot_c).summary
+    assert 1e-6 < default["effector_error_mm"]["final"] < 2e-3
+    paper = flypar.ControllerSettings(attitude_feedforward="measured")
+    result = flypar.simulate("stabilise", noise=0.0, robot=robot_c, controller=paper)
     s = result.summary
     assert result.t[-1] == pytest.approx(6.0)
     assert s["effector_error_mm"]["final"] < 1e-3

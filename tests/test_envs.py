@@ -258,10 +258,11 @@ def test_the_vector_environment_is_made_by_gymnasium_and_refuses_what_is_not_com
 
 @pytest.mark.parametrize("engine", ["compiled", "python"])
 def test_a_step_after_the_end_is_refused_and_the_result_kept(engine):
-    env = gymnasium.make("flypar/Square-v0", t_e=1.0, hold=10, engine=engine)
+    lagging = flypar.RobotParams(rotor_time_constant=0.05)  # not told to the controller
+    env = gymnasium.make("flypar/Square-v0", plant_params=lagging, hold=10, engine=engine)
     env.reset(seed=0)
     terminated = False
-    while not terminated:  # t_e = 1 s: the rotor limits give out at 3.9 s
+    while not terminated:  # rotors lagging 50 ms, untold: the rotor limits give out at 0.6 s
         _, _, terminated, truncated, info = env.step(np.zeros(8))
         assert not truncated
     kept = info["result"]

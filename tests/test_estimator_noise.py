@@ -155,13 +155,15 @@ def _rms(noise: float, seed: int = 0, **options) -> float:
     [(2e-2, 0, 46.0), (2e-2, 1, math.inf), (4e-2, 0, math.inf)],
 )
 def test_the_estimation_costs_little_at_noisy_sensors(noise, seed, fixed_rates):
-    """The square at ±2e-2 and ±4e-2: with the rates tuned at ±1e-3 it tracked to 46 mm or
-    diverged (seed 1 at 0.53 s, ±4e-2 at 0.44 s) where the paper's controller tracks to
-    3–9 mm; with the rates following the noise it tracks as well as without estimation."""
-    off = _rms(noise, seed, disturbance_observer=False)
-    on = _rms(noise, seed)
+    """The square at ±2e-2 and ±4e-2 with the paper's cascade: with the rates tuned at ±1e-3
+    it tracked to 46 mm or diverged (seed 1 at 0.53 s, ±4e-2 at 0.44 s) where the paper's
+    controller tracks to 3–9 mm; with the rates following the noise it tracks as well as
+    without estimation."""
+    paper = flypar.ControllerSettings(attitude_feedforward="measured")
+    off = _rms(noise, seed, disturbance_observer=False, controller=paper)
+    on = _rms(noise, seed, controller=paper)
     assert math.isfinite(off) and on <= 1.5 * off, (on, off)
-    before = _rms(noise, seed, estimator=EstimatorSettings(design_noise=None))
+    before = _rms(noise, seed, estimator=EstimatorSettings(design_noise=None), controller=paper)
     assert before > 10.0 * off and before == pytest.approx(fixed_rates, rel=0.01)
 
 

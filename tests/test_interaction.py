@@ -15,6 +15,10 @@ from flypar.control.interaction import PushPlan, push_wall
 from flypar.robot.capability import force_capability
 from flypar.world.contact import FRICTION_VELOCITY, Wall, robot_clearance
 
+#: The paper's cascade: eq. (25)'s rolls and their filtered derivatives (§5.1), which the
+#: runs recorded before the exact rolls (docs/agility.md) were flown with.
+PAPER = flypar.ControllerSettings(attitude_feedforward="measured")
+
 BEFORE = Path(__file__).resolve().parent / "data" / "runs_before_contact.npz"
 N_OUT = np.array([0.0, -1.0, 0.0])  # the push wall's normal
 #: A shorter push (a 0.1 m slide in 2 s): the same touch, press and slide speed.
@@ -110,10 +114,11 @@ def test_runs_without_a_wall_are_those_before(engine):
     differences, which the encoders' quantisation lets the unstable chain grow (tenfold per
     0.12 s with the disturbance estimation on, see test_robustness), are still below 1e-9."""
     before = np.load(BEFORE)
-    square = flypar.simulate("square", duration=4.0, engine=engine)
+    square = flypar.simulate("square", duration=4.0, engine=engine, controller=PAPER)
     disturbed = flypar.simulate(
         "square",
         duration=4.0,
+        controller=PAPER,
         plant_params=flypar.RobotParams(rotor_time_constant=0.01),  # not told to the controller
         disturbances=flypar.Disturbances(
             tool_force=(0, 0.5, 0), tool_force_start=3.5, wind_std=0.2

@@ -23,12 +23,15 @@ from flypar.studies.sweep import Conditions, mismatched_params
 
 OUT_OF_PLANE = flypar.out_of_plane_settings()
 X_STEP = Disturbances(tool_force=(0.5, 0.0, 0.0), tool_force_start=5.0)
+#: The paper's cascade: eq. (25)'s rolls and their filtered derivatives (§5.1), which the
+#: runs recorded before the exact rolls (docs/agility.md) were flown with.
+PAPER = flypar.ControllerSettings(attitude_feedforward="measured")
 
 
 def test_a_steady_x_force_is_cancelled():
     """0.5 N along x at the tool from 5 s: the paper's lateral loop leaves 27 mm of drift
     and never comes back under 1 mm; cancelled, 2.2 mm RMS, back within 0.8 s."""
-    paper = flypar.simulate("square", disturbances=X_STEP)
+    paper = flypar.simulate("square", disturbances=X_STEP, controller=PAPER)
     assert paper.summary["effector_error_mm"]["rms"] > 20.0
     assert recovery_time(paper, 5.0, 1e-3) == np.inf
     result = flypar.simulate("square", disturbances=X_STEP, **OUT_OF_PLANE)
@@ -105,9 +108,9 @@ def lab_days(n: int, **options) -> np.ndarray:
 
 
 def test_twenty_lab_days():
-    """The default controller: 18/20, 7.1 mm on average; out of the plane as above: 20/20,
+    """The paper's controller: 18/20, 7.1 mm on average; out of the plane as above: 20/20,
     4.0 mm (the target of 3 mm is not reached: the drift under x wind)."""
-    paper = lab_days(20)
+    paper = lab_days(20, controller=PAPER)
     assert np.isnan(paper).sum() == 2 and np.nanmean(paper) > 6.0
     ours = lab_days(20, **OUT_OF_PLANE)
     assert np.all(np.isfinite(ours))

@@ -366,20 +366,38 @@ def test_a_failed_loop_refuses_another_step(robot_r):
         loop.result()
 
 
-def test_a_square_too_fast_says_which_rotor_gave_out(robot_r):
-    """t_e = 1.0 s: the cascade asks for more than the rotors have, then diverges."""
+#: Rotors lagging 50 ms that the controller is not told of (docs/robustness.md).
+UNTOLD_LAG = flypar.RobotParams(rotor_time_constant=0.05)
+
+
+def test_a_square_the_rotors_cannot_fly_says_which_rotor_gave_out(robot_r):
+    """Rotors lagging 50 ms, untold: the cascade asks for more than the rotors have, then
+    diverges (at 0.6 s)."""
     with pytest.raises(DivergenceError, match="the rotor limits gave out") as info:
-        flypar.simulate("square", t_e=1.0, robot=robot_r)
+        flypar.simulate("square", robot=robot_r, plant_params=UNTOLD_LAG)
     cause = info.value.result.summary["diverged"]["cause"]
-    assert cause["cause"] == "rotor_limits" and 3.0 < cause["start_s"] < info.value.time
+    assert cause["cause"] == "rotor_limits" and 0.0 <= cause["start_s"] < info.value.time < 1.0
     worst = cause["worst"]
     assert worst["rotor"] == flypar.sim.rotor_name(worst["index"])
-    assert worst["limit_N"] in (0.0, 12.0) and abs(worst["commanded_N"] - worst["limit_N"]) > 50
+    assert worst["limit_N"] in (0.0, 12.0) and abs(worst["commanded_N"] - worst["limit_N"]) > 10
     assert worst["rotor"] in str(info.value) and f"{worst['commanded_N']:.1f} N" in str(info.value)
 
 
+def test_a_square_too_fast_for_the_rolls_is_refused_before_it_flies(robot_r):
+    """t_e = 1.0 s: no roll of drone 1 balances its centrifugal force at 3.31 s (ratio 1.93;
+    docs/agility.md), which no controller flies; the paper's shapes allow t_e = 1.307 s."""
+    with pytest.raises(TrajectoryError, match="drones' rolls cannot produce") as info:
+        flypar.simulate("square", t_e=1.0, robot=robot_r)
+    message = str(info.value)
+    assert info.value.time == pytest.approx(3.314, abs=2e-3)
+    assert info.value.value == pytest.approx(1.93, abs=0.01)
+    assert "drone 1's roll reverses" in message and "t_e = 1.307 s" in message
+    assert "--plan" in message
+
+
 def test_a_square_that_flies_at_its_limits_reports_its_worst_rotor(robot_r):
-    result = flypar.simulate("square", t_e=1.35, robot=robot_r)
+    paper = flypar.ControllerSettings(attitude_feedforward="measured")  # eq. (25)'s rolls
+    result = flypar.simulate("square", t_e=1.35, robot=robot_r, controller=paper)
     sat = result.summary["saturation"]
     assert sat["ticks_in_window"] > 0
     worst = sat["worst"]
@@ -391,7 +409,9 @@ def test_a_square_that_flies_at_its_limits_reports_its_worst_rotor(robot_r):
 
 
 def test_a_square_driven_into_the_singular_band_says_so(robot_r):
-    with pytest.raises(DivergenceError, match="singular band") as info:
-        flypar.simulate("square", t_e=1.2, robot=robot_r)
+    with pytest.raises(DivergenceError, match="singular band") as info:  # at 11.7 s
+        flypar.simulate(
+            "square", robot=robot_r, plant_params=flypar.RobotParams(rotor_time_constant=0.03)
+        )
     cause = info.value.result.summary["diverged"]["cause"]
     assert 0.05 <= cause["margin"] < 0.052 and cause["cause"] == "rotor_limits"

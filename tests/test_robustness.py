@@ -27,6 +27,10 @@ from flypar.studies.robustness import CASES, recovery_time, run_case
 from flypar.studies.sweep import mismatched_params, read_runs, sweep
 from flypar.world.disturbances import RotorLag, Wind
 
+#: The paper's cascade: eq. (25)'s rolls and their filtered derivatives (§5.1), which the
+#: runs recorded before the exact rolls (docs/agility.md) were flown with.
+PAPER = flypar.ControllerSettings(attitude_feedforward="measured")
+
 REFERENCE = Path(__file__).resolve().parent / "data" / "reference_runs.npz"
 
 
@@ -42,13 +46,20 @@ def test_estimation_off_reproduces_the_runs_before_it(engine):
     the noise-free stabilisation over all of it.
     """
     reference = np.load(REFERENCE)
-    square = flypar.simulate("square", duration=4.0, disturbance_observer=False, engine=engine)
+    square = flypar.simulate(
+        "square", duration=4.0, disturbance_observer=False, engine=engine, controller=PAPER
+    )
     for name in ("q", "v_estimated", "rotor_forces_commanded"):
         recorded = reference[f"square_{name}"][:41]  # ticks 0, 25, ..., 1000
         error = np.abs(getattr(square, name)[:1001:25] - recorded)
         assert np.all(error <= 1e-9 * np.maximum(np.abs(recorded), 1.0)), name
     hold = flypar.simulate(
-        "stabilise", duration=1.0, noise=0.0, disturbance_observer=False, engine=engine
+        "stabilise",
+        duration=1.0,
+        noise=0.0,
+        disturbance_observer=False,
+        engine=engine,
+        controller=PAPER,
     )
     assert np.abs(hold.q[::25] - reference["stabilise_q"]).max() < 1e-12
     forces = reference["stabilise_rotor_forces_commanded"]
@@ -61,6 +72,7 @@ def test_estimation_off_reproduces_the_runs_before_it(engine):
         plant_params=flypar.RobotParams(),
         disturbances=flypar.Disturbances(),
         engine=engine,
+        controller=PAPER,
     )
     assert np.array_equal(same.q, hold.q)
     assert same.plant_params is None and same.summary["plant_differs"] == {}

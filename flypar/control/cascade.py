@@ -119,7 +119,7 @@ class Gains(TomlSettings):
 #: rotors of 30 ms: docs/autopilot.md, "The outer rate").
 SAMPLED_ROLL_LIMIT = 0.25
 #: Where the attitude loop's feedforward comes from (ControllerSettings.attitude_feedforward).
-ATTITUDE_FEEDFORWARDS = ("measured", "reference")
+ATTITUDE_FEEDFORWARDS = ("measured", "reference", "exact")
 #: Force/position control modes of the chain loop in contact.
 INTERACTION_MODES = ("force", "impedance")
 
@@ -217,7 +217,7 @@ class ControllerSettings:
     x = 0 under the pitch that cancels it. Off (the default): eq. (20) as the paper
     has it. It pays with the estimator's x, ψ and θ disturbance rates raised
     (docs/robustness.md, "Out of the plane")."""
-    attitude_feedforward: str = "measured"
+    attitude_feedforward: str = "exact"
     """Where the attitude loop's feedforward q̇_a^d, q̈_a^d comes from. ``"measured"``
     (the paper's, §5.1): the filtered derivatives of q_a^d itself, whose rolls (eq. 25)
     follow the measured chain, so that the feedforward carries feedback, lagged by the
@@ -226,7 +226,12 @@ class ControllerSettings:
     a smooth signal, filtered at ``reference_cutoff_hz`` with little lag, and the pitch's
     from the lateral loop's model of the CoM (:meth:`CascadeController.pitch_derivatives`)
     (docs/control.md, "The attitude's feedforward"). q_a^d itself, the PD's target, is the
-    same in both."""
+    same in both. ``"exact"``: the drones' exact rolls of the reference, the centrifugal force
+    included (:mod:`flypar.control.rolls`), given to :meth:`CascadeController.step` as
+    ``rolls`` each tick: their rates and accelerations are the feedforward, unfiltered, and
+    each roll target of eq. (25) is tilted by the roll condition's angle
+    ``asin(m_d d_i φ̇_i^d² / |f_ui|)`` (docs/agility.md). The pitch's feedforward is the
+    paper's (``"measured"``), and so is a whole tick without ``rolls``."""
     reference_cutoff_hz: float = 10.0
     """Cut-off (Hz) of the filters of the ``"reference"`` feedforward."""
     rotor_response_time: float = 0.01
@@ -327,6 +332,7 @@ class CascadeController:
         self._in_contact = False
         self._terms = None
         self._tool_force = None
+        self._roll_rates = None  # the exact rolls' rates at this tick (attitude_feedforward)
 
     def reset(self) -> None:
         """Forget the filters' history (the next tick starts them at rest)."""
@@ -346,6 +352,7 @@ class CascadeController:
         disturbance: ArrayLike | None = None,
         contact: ContactReference | None = None,
         tool_force: ArrayLike | None = None,
+        rolls: ArrayLike | None = None,
     ) -> ControlOutput:
         """One tick at the measured ``q9``, ``v9`` (9,) towards q_p^d and its derivatives (4,).
 
@@ -356,7 +363,10 @@ class CascadeController:
         the environment applies to the tool (N, world) as a force sensor measures it;
         the model's prediction includes it, and the inversion cancels it (along the
         wall only, in force/position control). Without it the force is estimated
-        from ``disturbance`` in force/position control.
+        from ``disturbance`` in force/position control. ``rolls`` (6,): the reference's
+        exact rolls ``[φ_1, φ_2, φ̇_1, φ̇_2, φ̈_1, φ̈_2]`` (rad, rad/s, rad/s²;
+        :meth:`RollProfile.at <flypar.control.rolls.RollProfile.at>`), used with
+        ``attitude_feedforward = "exact"``.
         """
         b = None if disturbance is None else as_vector(disturbance, 9, "disturbance")
         q9 = as_vector(q9, 9, "q9")
@@ -367,6 +377,10 @@ class CascadeController:
         terms = self._terms = tick_terms(self.robot, q9, v9)  # Pinocchio, at the measured state
         F_known = None if tool_force is None else as_vector(tool_force, 3, "tool_force")
         F_inv, F_seen = F_known, None
+        exact = None
+        if rolls is not None and self.settings.attitude_feedforward == "exact":
+            exact = as_vector(rolls, 6, "rolls")
+        self._roll_rates = None if exact is None else exact[2:4]
         if contact is None:
             self._in_contact = False
             u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b, F_inv)
@@ -380,6 +394,8 @@ class CascadeController:
         u_theta = self.lateral_loop(terms, q9, f, b_lateral)
         q_a_d = np.array([0.0, u_theta, u_phi[0], u_phi[1]])
         qd_a_d, qdd_a_d = self.attitude_filters(q_a_d, q9, v9, q_p_d, qd_p_d, qdd_p_d)
+        if exact is not None:  # the rolls': the exact rolls' rates and accelerations
+            qd_a_d[2:], qdd_a_d[2:] = exact[2:4], exact[4:6]
         if self._reference_derivative is not None:  # the pitch's, from the lateral loop's model
             qd_a_d[1], qdd_a_d[1] = self.pitch_derivatives(terms, q9, v9, f, b_lateral)
         u_a, f, tau = self.attitude_loop(terms, q9, v9, q_a_d, qd_a_d, qdd_a_d, f, b, F_inv)
@@ -421,6 +437,10 @@ class CascadeController:
         rolls = q9[self._rolls]
         f = -np.sin(rolls) * f_u[self._fy] + np.cos(rolls) * f_u[self._fz]  # eq. (22)
         u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected
+        if self._roll_rates is not None:  # the roll condition |f_u| sin(φ − α) = m_d d φ̇²
+            ratio = self._drone_mass * self._offsets * self._roll_rates**2
+            ratio /= np.hypot(f_u[self._fy], f_u[self._fz])
+            u_phi = u_phi + np.arcsin(np.clip(ratio, -1.0, 1.0))
         return f_u, f, u_phi
 
     # -- force/position control ---------------------------------------------

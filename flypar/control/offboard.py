@@ -98,9 +98,7 @@ class Offboard:
         if self.setpoints not in SETPOINT_LEVELS:
             raise ParameterError("setpoints", self.setpoints, f"must be one of {SETPOINT_LEVELS}")
         if not isinstance(self.autopilot, AutopilotSettings):
-            raise ParameterError(
-                "autopilot", self.autopilot, "must be a flypar.AutopilotSettings"
-            )
+            raise ParameterError("autopilot", self.autopilot, "must be a flypar.AutopilotSettings")
         if self.attitude_feedforward not in (None, *ATTITUDE_FEEDFORWARDS):
             raise ParameterError(
                 "attitude_feedforward",
@@ -128,9 +126,7 @@ class Offboard:
         return ticks_per_period("outer_rate", self.outer_rate, dt)
 
 
-def drone_setpoints(
-    out, mixer, level: str, attitude_gain=None
-) -> tuple[Setpoint, Setpoint]:
+def drone_setpoints(out, mixer, level: str, attitude_gain=None) -> tuple[Setpoint, Setpoint]:
     """Both drones' setpoints of one cascade tick's :class:`~flypar.control.ControlOutput`
     ``out``, with the robot's ``mixer`` (the thrusts and torques of its rotor forces).
 
@@ -346,13 +342,18 @@ class OffboardController:
             v = e.fuse_rates(rates, self.rate_gain, gyro_age, self.bias_gain)
         return q, v
 
-    def control(self, reference, contact=None, tool_force=None) -> tuple[Setpoint, Setpoint]:
+    def control(
+        self, reference, contact=None, tool_force=None, rolls=None
+    ) -> tuple[Setpoint, Setpoint]:
         """The cascade's tick at the last estimate, towards ``reference`` (q_p^d, q̇_p^d, q̈_p^d)
-        (each (4,)), and both drones' setpoints of it (contact and tool force: see
-        :meth:`CascadeController.step <flypar.control.CascadeController.step>`)."""
+        (each (4,)), and both drones' setpoints of it (contact, tool force and the
+        reference's exact rolls: see :meth:`CascadeController.step
+        <flypar.control.CascadeController.step>`)."""
         e = self.estimator
         q_e, v_e = e.q, e.v
-        out = self.cascade.step(q_e, v_e, *reference, self.disturbance, contact, tool_force)
+        out = self.cascade.step(
+            q_e, v_e, *reference, self.disturbance, contact, tool_force, rolls=rolls
+        )
         e.predicted = out.predicted_acceleration
         self.output = out
         level = self.offboard.setpoints
@@ -420,9 +421,7 @@ class OffboardController:
             if gyro.shape != (2, 3) or not np.all(np.isfinite(gyro)):
                 raise ParameterError("gyro", gyro, "must be 2 × 3 finite body rates (rad/s)")
             if np.abs(gyro).max() > GYRO_RANGE:
-                raise ParameterError(
-                    "gyro", gyro, f"beyond a gyro's range (±{GYRO_RANGE:g} rad/s)"
-                )
+                raise ParameterError("gyro", gyro, f"beyond a gyro's range (±{GYRO_RANGE:g} rad/s)")
         gyro_age = 0.0
         if gyro_at is not None:
             gyro_age = t - float(gyro_at)

@@ -137,11 +137,33 @@ NB_MODULE(_kernel, m) {
            [](TermsEvaluator* self, std::shared_ptr<Robot> robot) {
              new (self) TermsEvaluator(std::move(robot));
            })
-      .def("tick_terms", [](TermsEvaluator& e, const Vec9& q9, const Vec9& v9) {
-        TickTerms terms;
-        e.tick_terms(q9, v9, terms);
-        return terms;
-      });
+      .def("tick_terms",
+           [](TermsEvaluator& e, const Vec9& q9, const Vec9& v9) {
+             TickTerms terms;
+             e.tick_terms(q9, v9, terms);
+             return terms;
+           })
+      .def(
+          "chain_forces",
+          [](TermsEvaluator& e, Array q_p, Array qd_p, Array qdd_p, Array out) {
+            const size_t n = q_p.size() / 4;
+            if (q_p.size() != 4 * n || qd_p.size() != 4 * n || qdd_p.size() != 4 * n ||
+                out.size() != 4 * n)
+              throw std::invalid_argument("chain_forces: four (N, 4) arrays");
+            TickTerms terms;
+            Vec9 q9 = Vec9::Zero(), v9 = Vec9::Zero();
+            for (size_t k = 0; k < n; ++k) {  // rolls.chain_force_samples: F = M_t q̈_p + c_t
+              for (int j = 0; j < 4; ++j) {
+                q9[Q_P[j]] = q_p.data()[4 * k + j];
+                v9[Q_P[j]] = qd_p.data()[4 * k + j];
+              }
+              e.chain_terms(q9, v9, terms);
+              Eigen::Map<Vec4>(out.data() + 4 * k) =
+                  terms.M_t * Eigen::Map<const Vec4>(qdd_p.data() + 4 * k) + terms.c_t;
+            }
+          },
+          "q_p"_a, "qd_p"_a, "qdd_p"_a, "out"_a,
+          "F = M_t q̈_p + c_t (N, 4) at each desired chain state, in place (eq. 11)");
 
   nb::class_<Mixer>(m, "Mixer")
       .def(nb::init<>())
@@ -210,6 +232,7 @@ NB_MODULE(_kernel, m) {
       .def_rw("sections", &ControllerConfig::sections)
       .def_rw("reference_feedforward", &ControllerConfig::reference_feedforward)
       .def_rw("reference_sections", &ControllerConfig::reference_sections)
+      .def_rw("exact_feedforward", &ControllerConfig::exact_feedforward)
       .def_rw("mixer", &ControllerConfig::mixer)
       .def_rw("rotor_lag", &ControllerConfig::rotor_lag)
       .def_rw("lag_decay", &ControllerConfig::lag_decay)
@@ -248,7 +271,7 @@ NB_MODULE(_kernel, m) {
           "step",
           [](Cascade& c, Input q9, Input v9, Input q_p_d, Input qd_p_d, Input qdd_p_d,
              std::optional<Input> b, const std::optional<ContactReference>& contact,
-             std::optional<Input> tool_force) {
+             std::optional<Input> tool_force, std::optional<Input> rolls) {
             const Vec9 q = vector<9>(q9, "q9"), v = vector<9>(v9, "v9");
             const Vec4 p = vector<4>(q_p_d, "q_p_desired"), pd = vector<4>(qd_p_d, "qd_p_desired");
             const Vec4 pdd = vector<4>(qdd_p_d, "qdd_p_desired");
@@ -257,9 +280,11 @@ NB_MODULE(_kernel, m) {
             const std::optional<Vec3> F =
                 tool_force ? std::optional<Vec3>(vector<3>(*tool_force, "tool_force"))
                            : std::nullopt;
+            const std::optional<Vec6> r =
+                rolls ? std::optional<Vec6>(vector<6>(*rolls, "rolls")) : std::nullopt;
             ControlOutput o;
             c.step(q, v, p, pd, pdd, b9 ? &*b9 : nullptr, contact ? &*contact : nullptr,
-                   F ? &*F : nullptr, o);
+                   F ? &*F : nullptr, o, r ? &*r : nullptr);
             // the fields of flypar.control.ControlOutput, in its order, in one array
             double* out = new double[OUTPUT_SIZE];
             Eigen::Map<Eigen::Matrix<double, OUTPUT_SIZE, 1>> m(out);
@@ -279,7 +304,7 @@ NB_MODULE(_kernel, m) {
           },
           "q9"_a, "v9"_a, "q_p_desired"_a, "qd_p_desired"_a, "qdd_p_desired"_a,
           "disturbance"_a.none() = nb::none(), "contact"_a.none() = nb::none(),
-          "tool_force"_a.none() = nb::none(),
+          "tool_force"_a.none() = nb::none(), "rolls"_a.none() = nb::none(),
           "the tick's outputs in one array: rotor forces (8), thrusts (2), torques (6), q_a^d, "
           "its rate and acceleration, u_p, u_a, f_u (4 each), CoM (2), q̈9 (9), contact force (3)")
       .def("predict", &Cascade::predict)
@@ -576,6 +601,15 @@ NB_MODULE(_kernel, m) {
             h.loop->set_mocap(taken.data(), fresh.data(), noise ? noise->data() : nullptr);
           },
           "taken"_a, "fresh"_a, "noise"_a.none())
+      .def(
+          "set_rolls",
+          [](LoopHolder& h, Array rolls) {
+            if (rolls.size() != static_cast<size_t>(6 * (h.loop->last_tick() + 1)))
+              throw std::invalid_argument("set_rolls: one row (6) per tick");
+            h.keep.append(nb::cast(rolls));
+            h.loop->set_rolls(rolls.data());
+          },
+          "rolls"_a)
       .def("start", [](LoopHolder& h) { return h.loop->start(); })
       .def(
           "act",

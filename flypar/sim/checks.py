@@ -5,6 +5,8 @@
 * :func:`check_trajectory`: the desired q_p is in radians, starts where the
   robot is, keeps away from the Type-2 singularity, and keeps the drones'
   rotor discs apart.
+* :func:`check_rolls`: the drones' rolls can produce the chain's motion (their
+  centrifugal force, docs/agility.md).
 * :func:`summary_window`: the interval the summary's errors are computed over,
   and the reason for it, stated in the summary.
 
@@ -15,9 +17,11 @@ its unit and what would be acceptable.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
+from ..control.rolls import first_infeasible, reversals_of, slowest_needed, worst_reversal
 from ..control.trajectory import Trajectory
 from ..control.trajectory_template import evaluate_checked, moves
 from ..errors import InputError, ParameterError, TrajectoryError
@@ -160,6 +164,50 @@ def check_trajectory(
                 float(t),
                 distance,
             )
+
+
+def check_rolls(robot: Robot, trajectory, chain_forces=None) -> None:
+    """Refuse a trajectory whose drones' rolls have no exact solution (docs/agility.md).
+
+    Each roll must satisfy ``|F_i| sin(φ_i − α_i) = m_d d_i φ̇_i²`` (the drones' centrifugal
+    force, :mod:`flypar.control.rolls`); through a turn of α_i that needs the reversal ratio
+    ``8 m_d d_i α̈_i / |F_i| ≤ 1``. Above it no controller produces the chain's motion.
+
+    Raises
+    ------
+    TrajectoryError
+        At the first reversal above 1: its time, drone and ratio, the slowest timing of the
+        same shapes that is feasible (for a :class:`~flypar.Trajectory`), and the planner.
+    """
+    if not moves(trajectory):
+        return
+    turns = reversals_of(robot, trajectory, chain_forces)
+    turn = first_infeasible(turns)
+    if turn is None:
+        return
+    worst = worst_reversal(turns)
+    message = (
+        f"the drones' rolls cannot produce this motion: drone "
+        f"{turn.drone}'s roll reverses with 8 m_d d α̈ / |F| = {turn.ratio:.2f} > 1 (worst "
+        f"{worst.ratio:.2f} at {worst.time:.3f} s): no roll balances the drone's centrifugal "
+        "force there (docs/agility.md)"
+    )
+    if isinstance(trajectory, Trajectory):
+
+        def retime(scale: float) -> Trajectory:
+            return replace(trajectory, durations=trajectory.durations * scale)
+
+        scale = slowest_needed(robot, retime, chain_forces=chain_forces)
+        if scale is not None:
+            edges = trajectory.durations * scale
+            if np.allclose(edges, edges[0]):
+                message += (
+                    f"; with these chain shapes the fastest edge time is t_e = {edges[0]:.3f} s"
+                )
+            else:
+                message += f"; with these chain shapes its edges must last {scale:.3f} × longer"
+    message += "; or let the planner choose the shapes: flypar square --plan (flypar.plan)"
+    raise TrajectoryError(message, turn.time, turn.ratio)
 
 
 #: Sampling period (s) of a trajectory without waypoints, for the checks at its key poses.

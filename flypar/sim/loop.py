@@ -74,6 +74,9 @@ class _Loop:
         """Λ b_tool (3,) of the last tick: the contact as the disturbance estimate sees it."""
         self.reference: tuple | None = None
         """This tick's (q_p^d, q̇_p^d, q̈_p^d), each (4,)."""
+        self.rolls: np.ndarray | None = None
+        """The reference's exact rolls (n + 1, 6) (:func:`flypar.control.rolls.roll_table`)
+        for the cascade's exact feedforward, or None."""
         self.tool_force: np.ndarray | None = None
         """The force sensor's reading (3,) of this tick (None without walls or sensor)."""
         self.mocap: tuple[np.ndarray, np.ndarray] | None = None
@@ -251,14 +254,15 @@ class SimulationLoop:
                     failure = _out_of_bounds(k, q9, desired, options)
                     if failure is not None:
                         return failure
+            rolls = {} if loop.rolls is None else {"rolls": loop.rolls[k]}
             if offboard is None:
                 out = loop.cascade.step(
-                    q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force
+                    q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force, **rolls
                 )
                 observer.predicted = out.predicted_acceleration
             else:
                 reference = (desired, rate, acceleration)
-                drones.send(offboard.control(reference, contact, loop.tool_force))
+                drones.send(offboard.control(reference, contact, loop.tool_force, **rolls))
                 out = offboard.output
                 self._held = (q_m, q_e, v_e, out, b)
             if loop.task is not None:
@@ -495,6 +499,8 @@ class CompiledLoop(SimulationLoop):
         )
         if parts.drones is not None:
             self._set_drones(parts.drones, n)
+        if parts.rolls is not None:
+            self._kernel.set_rolls(np.ascontiguousarray(parts.rolls))
         if parts.mocap is not None:  # Sensors.mocap_sample's stream, one row per sample used
             taken, fresh = parts.mocap
             mocap_noise = None

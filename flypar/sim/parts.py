@@ -35,6 +35,7 @@ from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
 from ..control.offboard import OFFBOARD_STD_FLOOR, Drones, Offboard, OffboardController
+from ..control.rolls import python_chain_forces, roll_table
 from ..control.trajectory import SQUARE_START, Trajectory, hold, square
 from ..control.trajectory_template import moves
 from ..engine import (
@@ -43,6 +44,7 @@ from ..engine import (
     CompiledEstimator,
     CompiledPlant,
     check_engine,
+    compiled_chain_forces,
 )
 from ..errors import InputError
 from ..robot.dynamics import tick_terms
@@ -57,6 +59,7 @@ from .checks import (
     check_clearance,
     check_flyable,
     check_push,
+    check_rolls,
     check_start_clear,
     check_trajectory,
     key_poses,
@@ -452,6 +455,8 @@ class Run:
         start_q_p = start_q9[list(Q_P)]
         horizon = trajectory.end if push_task is not None else options.duration
         check_trajectory(robot, trajectory, horizon, start_q_p)
+        if push_task is None:
+            check_rolls(robot, trajectory, self._chain_forces(robot))
         poses = np.vstack([start_q_p, key_poses(trajectory, horizon)])
         check_flyable(robot, poses)
         if plant_robot is not robot:
@@ -463,6 +468,19 @@ class Run:
                 check_push(robot, push_task)
             else:
                 check_clearance(robot, planned_poses(trajectory, options.duration), walls)
+
+    def _chain_forces(self, robot):
+        """Eq. (11)'s F along a reference (:data:`flypar.control.rolls.ChainForces`), in the
+        run's engine."""
+        return (compiled_chain_forces if self.engine == "compiled" else python_chain_forces)(robot)
+
+    def _rolls(self, robot, controller, trajectory, n: int, dt: float):
+        """The reference's exact rolls at every tick (n + 1, 6) for a cascade whose attitude
+        feedforward is ``"exact"``, else None."""
+        settings = getattr(controller, "settings", None)
+        if getattr(settings, "attitude_feedforward", None) != "exact":
+            return None
+        return roll_table(robot, trajectory, n, dt, self._chain_forces(robot))
 
     def _assemble(self, robot, plant_robot, trajectory, push_task, options, start_q9, stepwise):
         """The plant, the robot's computer (sensors, estimator, controller), the log, the loop."""
@@ -525,6 +543,8 @@ class Run:
         )
         parts.offboard = computer
         n = int(round(options.duration / options.dt))
+        if push_task is None:
+            parts.rolls = self._rolls(robot, controller, trajectory, n, options.dt)
         sensing = self.sensors
         if sensing.mocap_rate is not None:  # the motion capture's samples, taken and received
             period = 1 if drones is None else drones.ticks

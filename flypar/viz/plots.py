@@ -464,3 +464,30 @@ def result_figures(
             paths[name if k == 0 else f"{name}.{fmt}"] = path
         plt.close(fig)
     return paths
+
+
+def figure_plan(plan, low: float = 0.0, high: float = 12.0):
+    """A plan's rotor margin along the path: the smallest distance (N) of any rotor force to
+    the limits [``low``, ``high``], for the shapes it started from and the planned ones
+    (:class:`flypar.planning.Plan`), with the chain's shapes below."""
+    fig, (top, bottom) = _figure(nrows=2, figsize=(7, 5), sharex=True)
+    for demand, label, style in ((plan.initial, "first guess (the paper's)", "--"),
+                                 (plan.demand, "planned", "-")):  # fmt: skip
+        top.plot(demand.t, demand.rotor_margin(low, high), style, lw=1.2, label=label)
+    top.axhline(plan.limits.rotor_margin, color="tab:red", lw=0.8, label="the plan's margin")
+    top.set_ylabel("rotor margin (N)")
+    top.set_title(
+        f"peak rotor force {plan.initial.rotor_forces.max():.2f} → {plan.peak_rotor_force:.2f} N"
+    )
+    top.legend(fontsize=8)
+    top.grid(alpha=0.3)
+    q = plan.demand.q9
+    for index, name, color in ((5, "φ", "tab:blue"), (6, "q21", "tab:orange")):
+        bottom.plot(plan.demand.t, np.degrees(q[:, index]), color=color, label=f"{name} planned")
+        bottom.plot(plan.initial.t, np.degrees(plan.initial.q9[:, index]), "--", color=color,
+                    lw=0.8, label=f"{name} first guess")  # fmt: skip
+    bottom.set_xlabel("t (s)")
+    bottom.set_ylabel("chain shape (deg)")
+    bottom.legend(ncol=2, fontsize=8)
+    bottom.grid(alpha=0.3)
+    return fig

@@ -22,8 +22,9 @@ void Cascade::reset() {
 
 void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
                    const Vec4& qdd_p_d, const Vec9* b_in, const ContactReference* contact,
-                   const Vec3* tool_force, ControlOutput& out) {
+                   const Vec3* tool_force, ControlOutput& out, const Vec6* rolls) {
   evaluator_.tick_terms(q9, v9, terms_);  // Pinocchio, at the measured state
+  rolls_ = config_.exact_feedforward ? rolls : nullptr;
   Vec9 b_store = b_in == nullptr ? Vec9::Zero() : *b_in;
   Vec9* b = b_in == nullptr ? nullptr : &b_store;
   const Vec3* F_inv = tool_force;
@@ -55,6 +56,10 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
   }
   Vec4 qd_a_d, qdd_a_d;
   derivative(signal, qd_a_d, qdd_a_d);
+  if (rolls_ != nullptr) {  // the rolls': the exact rolls' rates and accelerations
+    qd_a_d.tail<2>() = rolls_->segment<2>(2);
+    qdd_a_d.tail<2>() = rolls_->tail<2>();
+  }
   if (config_.reference_feedforward)  // the pitch's, from the lateral loop's model
     pitch_derivatives(q9, v9, f, config_.lateral_disturbance ? b : nullptr, qd_a_d[1],
                       qdd_a_d[1]);
@@ -115,6 +120,12 @@ void Cascade::chain_forces(const Vec9& q9, const Vec4& u_p, const Vec9* b, const
     const double fy = f_u[2 * i], fz = f_u[2 * i + 1];
     f[i] = -std::sin(roll) * fy + std::cos(roll) * fz;  // eq. (22)
     u_phi[i] = std::atan2(-fy, fz);                       // eq. (25), corrected
+    if (rolls_ != nullptr) {  // the roll condition |f_u| sin(φ − α) = m_d d φ̇²
+      const double rate = (*rolls_)[2 + i];
+      double ratio = config_.drone_mass * config_.offsets[i] * (rate * rate);
+      ratio /= std::hypot(fy, fz);
+      u_phi[i] += std::asin(std::min(1.0, std::max(-1.0, ratio)));
+    }
   }
 }
 

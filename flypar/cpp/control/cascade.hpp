@@ -25,6 +25,8 @@ struct ControllerConfig {
   // attitude_feedforward == "reference": the reference's rolls, filtered by these sections
   bool reference_feedforward = false;
   Eigen::MatrixXd reference_sections;
+  // attitude_feedforward == "exact": the reference's exact rolls, given to step each tick
+  bool exact_feedforward = false;
   Mixer mixer;
   // RotorLagModel (off: the paper's instantaneous rotors)
   bool rotor_lag = false;
@@ -91,10 +93,11 @@ class Cascade {
   Cascade(RobotPtr robot, ControllerConfig config);
   // CascadeController.reset
   void reset();
-  // CascadeController.step; b, contact and tool_force may be null.
+  // CascadeController.step; b, contact, tool_force and rolls (φ1, φ2, their rates and
+  // accelerations: flypar.control.rolls.RollProfile.at) may be null.
   void step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
             const Vec4& qdd_p_d, const Vec9* b, const ContactReference* contact,
-            const Vec3* tool_force, ControlOutput& out);
+            const Vec3* tool_force, ControlOutput& out, const Vec6* rolls = nullptr);
   // CascadeController.predict: the model's q̈9 at the last tick under rotor_forces.
   Vec9 predict(const Vec8& rotor_forces);
   const RotorLagModel& rotor_lag() const { return lag_; }
@@ -129,6 +132,7 @@ class Cascade {
   TickTerms reference_terms_;  // M_t, c_t at the desired chain (attitude_feedforward)
   RotorLagModel lag_;
   bool started_ = false;
+  const Vec6* rolls_ = nullptr;  // this tick's exact rolls (exact_feedforward), or null
   double force_integral_ = 0.0;
   bool in_contact_ = false;
   bool has_tool_force_ = false;

@@ -156,8 +156,11 @@ bool Loop::tick(int k) {
   }
   rate_ = rate;
   acceleration_ = acceleration;
+  Vec6 rolls;
+  if (in_.rolls != nullptr) rolls = row<6>(in_.rolls, k);
   cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b,
-                in_force_control ? &contact : nullptr, tool_force, out_);
+                in_force_control ? &contact : nullptr, tool_force, out_,
+                in_.rolls != nullptr ? &rolls : nullptr);
   predicted_ = out_.predicted_acceleration;
   has_predicted_ = true;
   desired_ = desired;

@@ -33,6 +33,7 @@ struct LoopInputs {
   double encoder_step = 0.0;            // rad per count, 0: no quantisation
   const double* external = nullptr;     // (n, 3, 3) world forces, or null
   const double* force_noise = nullptr;  // (n+1, 3) force-sensor noise, or null
+  const double* rolls = nullptr;        // (n+1, 6) the reference's exact rolls, or null
   bool force_sensor = true;
   int delay = 0;                        // ticks of measurement delay
   double dt = 1e-3;
@@ -95,6 +96,9 @@ class Loop {
     mocap_fresh_ = fresh;
     mocap_noise_ = noise;
   }
+  // The reference's exact rolls (n+1, 6) (flypar.control.rolls.roll_table), for the
+  // cascade's exact feedforward; it must outlive the loop.
+  void set_rolls(const double* rolls) { in_.rolls = rolls; }
   int last_tick() const { return n_; }  // the run's last tick (the push ends it early)
 
  private:

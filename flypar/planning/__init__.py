@@ -1,0 +1,23 @@
+"""Planning the chain's motion before a run: what a reference asks of the drones
+(:mod:`.inverse`), the shapes that keep it within their limits (:mod:`.planner`, the paper's
+future work on payload-aware trajectories) and plans on disk (:mod:`.io`)."""
+
+from .inverse import PLAN_PERIOD, Demand, DemandEvaluator
+from .io import load_plan, save_plan
+from .planner import OBJECTIVES, Plan, PlanLimits, fastest, plan, square_path
+from .trajectory import ShapedTrajectory
+
+__all__ = [
+    "OBJECTIVES",
+    "PLAN_PERIOD",
+    "Demand",
+    "DemandEvaluator",
+    "Plan",
+    "PlanLimits",
+    "ShapedTrajectory",
+    "fastest",
+    "load_plan",
+    "plan",
+    "save_plan",
+    "square_path",
+]
