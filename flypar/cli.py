@@ -438,6 +438,21 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_limits(args: argparse.Namespace) -> int:
+    from .studies.limits import square_limits
+
+    print("bisecting the tool's mass and the edge time (each step checks or plans the square)…")
+    limits = square_limits(
+        _load_params(args),
+        t_e=args.te,
+        rotor_margin=args.rotor_margin,
+        planned_fastest=not args.quick,
+    )
+    for line in limits.lines():
+        print(line)
+    return 0
+
+
 def _serve(run) -> None:
     """Serve ``run``'s animation on a live Meshcat server until Ctrl-C."""
     import time
@@ -683,14 +698,7 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
             metavar="S",
             help="time per edge of the square (s, default 3)",
         )
-        parser.add_argument(
-            "--plan",
-            nargs="?",
-            const="now",
-            metavar="FILE",
-            help="fly the planner's chain shapes: those of FILE (written by `flypar plan`), "
-            "or, without FILE, planned now at --te",
-        )
+        _add_plan_flag(parser)
     parser.add_argument(
         "--noise",
         type=_noise,
@@ -968,6 +976,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_run_commands(command)
     _add_plan_command(command)
+    _add_limits_command(command)
     _add_capability_command(command)
     _add_replay_commands(command)
     _add_sweep_command(command)
@@ -991,6 +1000,18 @@ def _add_run_commands(command) -> None:
     )
     _add_run_flags(p, "push")
     _add_push_flags(p)
+
+
+def _add_plan_flag(parser: argparse.ArgumentParser) -> None:
+    """``square --plan [FILE]``."""
+    parser.add_argument(
+        "--plan",
+        nargs="?",
+        const="now",
+        metavar="FILE",
+        help="fly the planner's chain shapes: those of FILE (written by `flypar plan`), "
+        "or, without FILE, planned now at --te",
+    )
 
 
 def _add_plan_command(command) -> None:
@@ -1027,6 +1048,32 @@ def _add_plan_command(command) -> None:
     )
     p.add_argument(
         "--out", metavar="DIR", default="out/plan", help="output folder (default out/plan)"
+    )
+
+
+def _add_limits_command(command) -> None:
+    """``limits``: the heaviest tool and the fastest square, paper's shapes and planned."""
+    p = command(
+        "limits",
+        _cmd_limits,
+        "the heaviest tool the square carries and its fastest edge time, with the paper's "
+        "chain shapes and with planned ones",
+    )
+    _add_params(p)
+    p.add_argument(
+        "--te", type=_positive, default=3.0, metavar="S", help="edge time of the tool search"
+    )
+    p.add_argument(
+        "--rotor-margin",
+        type=_bounded(float, 0.0, True, "a margin (N), ≥ 0"),
+        default=1.0,
+        metavar="N",
+        help="kept off the rotor limits in the tool search, for the feedback (N, default 1)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="skip the planned fastest edge time (the slow search: a plan per step)",
     )
 
 

@@ -25,8 +25,8 @@ from ..robot.dynamics import tick_terms
 from ..robot.model import PHI1, PHI2, Q_P
 from ..robot.robot import Robot
 
-#: Sampling period (s) of a plan's inverse dynamics.
-PLAN_PERIOD = 0.01
+#: The longest sampling period (s) of a plan's inverse dynamics.
+PLAN_PERIOD = 0.05
 
 
 @dataclass(frozen=True)

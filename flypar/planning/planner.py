@@ -49,6 +49,8 @@ SHAPE_RANGE = math.radians(30.0)
 #: Samples per edge of the planner's inverse dynamics (the run checks the plan's rolls
 #: again every 2 ms before it flies).
 SAMPLES_PER_EDGE = 100
+#: How many times the search for rolls that exist restarts Nelder–Mead from its result.
+NELDER_MEAD_RESTARTS = 4
 BUMP_RANGE = 0.5
 
 
@@ -288,6 +290,7 @@ def plan(
     walls: Wall | list[Wall] | tuple[Wall, ...] | None = None,
     dt: float | None = None,
     shaped: bool = False,
+    polish: bool = True,
     max_iterations: int = 40,
     engine: str | None = None,
 ) -> Plan:
@@ -312,6 +315,9 @@ def plan(
         :data:`SAMPLES_PER_EDGE`, at most :data:`~.inverse.PLAN_PERIOD`.
     shaped : also shape each edge's middle (:class:`~.trajectory.ShapedTrajectory`'s
         bumps); False: the shapes at the waypoints alone.
+    polish : when the first guess's rolls do not exist and the planner has first found
+        shapes whose rolls do, go on to the objective from there (False: return those
+        shapes; :func:`fastest` asks only whether a timing flies).
 
     Returns
     -------
@@ -335,7 +341,7 @@ def plan(
     x, iterations = x0, 0
     if problem.worst_ratio(x0) > 1.0 - limits.reversal_margin:  # first, rolls that exist
         x, iterations = _feasible_rolls(problem, x0, max_iterations)
-    if not problem.violation(x) or iterations == 0:  # then the objective, from there
+    if iterations == 0 or (polish and not problem.violation(x)):  # then the objective
         start_x = x
         x, more = _solve(problem, start_x, objective, max_iterations)
         iterations += more
@@ -409,21 +415,29 @@ def _problem(robot, waypoints, t_e, durations, start, limits, walls, dt, engine,
 def _feasible_rolls(problem: _Problem, x0: np.ndarray, max_iterations: int):
     """Shapes near ``x0`` whose worst reversal ratio (eq. 25's rolls only, cheap) is below
     the plan's limit, by Nelder–Mead (the ratio jumps where a turn appears, which SLSQP's
-    gradients do not survive): a start from which the rolls exist. Returns them and the
-    iterations."""
+    gradients do not survive), restarted from its own result while that helps: a start
+    from which the rolls exist. Returns them and the iterations."""
     target = 1.0 - problem.limits.reversal_margin - 0.05
 
     def cost(x):
         return max(problem.worst_ratio(x), target)
 
-    solution = optimize.minimize(
-        cost,
-        x0,
-        method="Nelder-Mead",
-        bounds=problem.bounds(),
-        options={"maxfev": 40 * max_iterations, "xatol": 1e-4, "fatol": 1e-4},
-    )
-    return solution.x, int(solution.nit)
+    x, best, iterations = x0, cost(x0), 0
+    for _ in range(NELDER_MEAD_RESTARTS):
+        solution = optimize.minimize(
+            cost,
+            x,
+            method="Nelder-Mead",
+            bounds=problem.bounds(),
+            options={"maxfev": 40 * max_iterations, "xatol": 1e-4, "fatol": 1e-4},
+        )
+        iterations += int(solution.nit)
+        if solution.fun >= best - 1e-4:  # no progress
+            break
+        x, best = solution.x, float(solution.fun)
+        if best <= target:
+            break
+    return x, iterations
 
 
 def _solve(problem: _Problem, x0: np.ndarray, objective: str, max_iterations: int):
@@ -484,6 +498,7 @@ def fastest(
         Not even ``high`` is feasible.
     """
     robot = load_robot() if robot is None else robot
+    options.setdefault("polish", False)
     best = plan(waypoints, robot=robot, t_e=high, **options)  # raises if not even high flies
     while high - low > tolerance:
         middle = 0.5 * (low + high)
