@@ -125,8 +125,9 @@ def test_the_square_with_lagging_rotors(model, plant, target_mm):
     assert rms <= target_mm
     # the paper's controller, not told, diverges at these lags, and says how to tell it
     if plant >= 0.03:
+        paper = flypar.ControllerSettings(attitude_feedforward="measured")
         with pytest.raises(flypar.DivergenceError, match=f"--rotor-lag {plant:g}") as info:
-            flypar.simulate("square", plant_params=lagging(plant), duration=8.0)
+            flypar.simulate("square", plant_params=lagging(plant), duration=8.0, controller=paper)
         cause = info.value.result.summary["diverged"]["cause"]
         assert cause["untold_lag_s"] == [0.0, plant]
 
