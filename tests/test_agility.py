@@ -273,3 +273,11 @@ def test_a_plan_on_disk_flies_from_the_cli(tmp_path, planned_15):
     again = load_plan(save_plan(planned_15, tmp_path / "again.json"))
     np.testing.assert_array_equal(again.waypoints, planned_15.trajectory.waypoints)
     assert again.durations.tolist() == [1.5] * 4
+
+
+def test_a_timing_too_fast_for_any_plan_gets_a_slower_one_suggested(robot):
+    with pytest.raises(TrajectoryError, match="roll reverses") as info:
+        plan(robot=robot, t_e=0.95)
+    message = str(info.value)
+    slower = float(message.split("fly it from t_e = ")[1].split(" s")[0])
+    assert 0.95 < slower < 1.31 and "flypar plan --fastest" in message

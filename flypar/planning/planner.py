@@ -25,13 +25,13 @@ bisection.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize
 
-from ..control.rolls import reversals_of, roll_reversals, worst_reversal
+from ..control.rolls import reversals_of, roll_reversals, slowest_needed, worst_reversal
 from ..control.trajectory import SQUARE_START, Trajectory, square
 from ..errors import InputError, ParameterError, TrajectoryError
 from ..robot.kinematics import SINGULARITY_THRESHOLD
@@ -362,12 +362,31 @@ def plan(
         {"worst_ratio": None if worst is None else round(worst.ratio, 4)},
     )
     if violation:
-        raise TrajectoryError(
-            f"no chain shapes fly this path within the limits: {violation}",
-            float(_time_of(violation, start)),
-            0.0,
-        )
+        message = f"no chain shapes fly this path within the limits: {violation}"
+        if "reverses" in violation:  # a timing too fast: the slowest these shapes need
+            message += _timing_hint(problem, trajectory, limits)
+        raise TrajectoryError(message, float(_time_of(violation, start)), 0.0)
     return result
+
+
+def _timing_hint(problem: _Problem, trajectory: ShapedTrajectory, limits: PlanLimits) -> str:
+    """The edge times from which the planner's best shapes keep every reversal ratio within
+    the limit (:func:`~flypar.control.rolls.slowest_needed`), in words."""
+
+    def retime(scale: float) -> ShapedTrajectory:
+        return replace(trajectory, durations=trajectory.durations * scale)
+
+    scale = slowest_needed(
+        problem.robot, retime, 1.0 - limits.reversal_margin, problem.evaluate.chain_forces
+    )
+    if scale is None:
+        return ""
+    edges = trajectory.durations * scale
+    timing = f"t_e = {edges[0]:.3f} s" if np.allclose(edges, edges[0]) else f"{scale:.3f}× longer"
+    return (
+        f"; these shapes fly it from {timing} on; flypar plan --fastest (flypar.planning."
+        "fastest) searches the shortest edge time with the shapes planned anew"
+    )
 
 
 def _time_of(words: str, default: float) -> float:
