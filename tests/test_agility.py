@@ -281,3 +281,11 @@ def test_a_timing_too_fast_for_any_plan_gets_a_slower_one_suggested(robot):
     message = str(info.value)
     slower = float(message.split("fly it from t_e = ")[1].split(" s")[0])
     assert 0.95 < slower < 1.31 and "flypar plan --fastest" in message
+
+
+def test_the_kernels_joint_forces_are_the_references(robot, forces):
+    """The checks and the exact rolls before a run use the kernel's F where it is built."""
+    from flypar.control.rolls import python_chain_forces
+
+    states = square(1.5).evaluate(np.linspace(3.0, 9.0, 61))
+    np.testing.assert_allclose(forces(*states), python_chain_forces(robot)(*states), atol=1e-12)

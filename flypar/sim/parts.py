@@ -46,6 +46,7 @@ from ..engine import (
     check_engine,
     compiled_chain_forces,
 )
+from ..engine import available as engine_available  # the kernel is built (pre-run tables)
 from ..errors import InputError
 from ..robot.dynamics import tick_terms
 from ..robot.model import Q_P, default_configuration
@@ -470,9 +471,11 @@ class Run:
                 check_clearance(robot, planned_poses(trajectory, options.duration), walls)
 
     def _chain_forces(self, robot):
-        """Eq. (11)'s F along a reference (:data:`flypar.control.rolls.ChainForces`), in the
-        run's engine."""
-        return (compiled_chain_forces if self.engine == "compiled" else python_chain_forces)(robot)
+        """Eq. (11)'s F along a reference (:data:`flypar.control.rolls.ChainForces`) for the
+        checks and the exact rolls before the run, which both engines then read: the
+        kernel's where it is built (the Python reference's equals it, tests/test_agility.py,
+        and takes 0.5 ms a sample: 6 s for the default square), else the reference's."""
+        return (compiled_chain_forces if engine_available() else python_chain_forces)(robot)
 
     def _rolls(self, robot, controller, trajectory, n: int, dt: float):
         """The reference's exact rolls at every tick (n + 1, 6) for a cascade whose attitude
