@@ -408,6 +408,7 @@ def _planned_square(args: argparse.Namespace, params):
 
     if args.plan != "now":
         return load_plan(args.plan)
+    print(f"planning the square's shapes at t_e = {args.te:g} s…", flush=True)
     result = plan(robot=load_robot(params), t_e=args.te)
     peak = result.peak_rotor_force
     print(f"planned the square's shapes at t_e = {args.te:g} s: peak rotor force {peak:.2f} N")
@@ -428,6 +429,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print("searching the shortest edge time with feasible shapes (bisection)…", flush=True)
         result = fastest(**options, low=args.fastest_low, high=args.te)
     else:
+        print(f"planning the square's shapes at t_e = {args.te:g} s…", flush=True)
         result = plan(t_e=args.te, **options)
     path = save_plan(result, out / "plan.json")
     figure = figure_plan(result, robot.params.rotor_force_min, robot.params.rotor_force_max)
@@ -447,6 +449,7 @@ def _cmd_limits(args: argparse.Namespace) -> int:
         t_e=args.te,
         rotor_margin=args.rotor_margin,
         planned_fastest=not args.quick,
+        progress=lambda line: print(line, flush=True),
     )
     for line in limits.lines():
         print(line)
@@ -1032,7 +1035,11 @@ def _add_plan_command(command) -> None:
         help="minimise the peak rotor force (default) or maximise the margin to both limits",
     )
     p.add_argument(
-        "--shaped", action="store_true", help="also shape each edge's middle (bumps in φ, q21)"
+        "--shaped",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also shape each edge's middle (bumps in φ, q21; default); --no-shaped: the "
+        "corners' shapes alone, faster to plan",
     )
     p.add_argument(
         "--fastest",

@@ -181,17 +181,23 @@ def planned_15(robot):
 
 
 def test_the_planned_square_lowers_the_peak_at_1_5_s(planned_15):
+    """Open loop and noise-free the planned peak is 13 % below the paper's shapes'; with the
+    measurement noise the commands' jitter (0.47 N std, either shapes) adds more to the
+    planned profile's flat top than to the paper's single peak (docs/agility.md)."""
     planned = planned_15
     assert planned.feasible and planned.initial.rotor_forces.max() == pytest.approx(8.98, abs=0.01)
-    assert planned.peak_rotor_force <= 0.92 * planned.initial.rotor_forces.max()  # 8.14 N
+    assert planned.peak_rotor_force <= 0.88 * planned.initial.rotor_forces.max()  # 7.80 N
+    assert planned.params["worst_ratio"] <= 0.9
     assert np.array_equal(planned.shapes[0], np.degrees(Q_P0[2:]))  # the start pose kept
-    run = flypar.simulate("square", t_e=1.5, trajectory=planned.trajectory)
-    paper = flypar.simulate("square", t_e=1.5)
-    window = run.t >= 3.05
+    peaks = {}
+    for noise in (0.0, 1e-3):
+        run = flypar.simulate("square", t_e=1.5, trajectory=planned.trajectory, noise=noise)
+        paper = flypar.simulate("square", t_e=1.5, noise=noise)
+        window = run.t >= 3.05
+        peaks[noise] = [r.rotor_forces_commanded[window].max() for r in (run, paper)]
     assert _rms(run) <= 0.3
-    assert run.rotor_forces_commanded[window].max() < 0.96 * (
-        paper.rotor_forces_commanded[window].max()
-    )  # measured: 8.90 against 9.39 N
+    assert peaks[0.0][0] <= 0.9 * peaks[0.0][1]  # measured: 7.86 against 8.98 N (−12.5 %)
+    assert peaks[1e-3][0] <= 0.94 * peaks[1e-3][1]  # measured: 8.67 against 9.37 N (−7.5 %)
 
 
 def test_the_plans_feedforward_flies_the_plant_open_loop(robot):
@@ -216,7 +222,7 @@ def test_a_heavy_tool_flies_planned_shapes():
     robot = flypar.load_robot(heavy)
     with pytest.raises(flypar.ParameterError, match="needs 1[23].[0-9]+ N on rotor"):
         flypar.simulate("square", params=heavy, duration=4.0)
-    planned = plan(robot=robot, t_e=6.0)
+    planned = plan(robot=robot, t_e=6.0, shaped=False)  # corners alone suffice at 6 s
     assert planned.peak_rotor_force <= 11.0 and planned.initial.rotor_forces.max() > 12.5
     run = flypar.simulate("square", t_e=6.0, params=heavy, trajectory=planned.trajectory)
     assert _rms(run) <= 1.0  # measured 0.25
@@ -224,8 +230,10 @@ def test_a_heavy_tool_flies_planned_shapes():
 
 
 def test_a_1_8_kg_tool_has_a_plan_within_the_rotor_limits():
+    """At t_e = 3 s the corners' shapes alone do not carry it (13.1 N); mid-edge shapes do."""
     robot = flypar.load_robot(RobotParams(effector_mass=1.8))
-    planned = plan(robot=robot, t_e=6.0, limits=PlanLimits(rotor_margin=0.0))
+    planned = plan(robot=robot, t_e=3.0, limits=PlanLimits(rotor_margin=0.0))
+    assert planned.feasible and planned.demand.rotor_forces.min() >= 0.0
     assert 11.5 < planned.peak_rotor_force <= 12.0  # the start pose alone needs 11.52 N
 
 
@@ -239,7 +247,7 @@ def test_the_fastest_planned_square_flies_at_1_1_s(robot):
 def test_a_path_no_shape_flies_is_refused_with_where_and_how_much():
     robot = flypar.load_robot(RobotParams(effector_mass=2.5))
     with pytest.raises(TrajectoryError, match=r"rotor \d of drone \d needs .* N at t = .* above"):
-        plan(robot=robot, t_e=3.0)
+        plan(robot=robot, t_e=3.0, shaped=False)
 
 
 def test_the_planner_refuses_bad_input(robot):
@@ -257,8 +265,8 @@ def test_the_planner_refuses_bad_input(robot):
         PlanLimits(tilt_max=95.0)
 
 
-def test_a_plan_on_disk_flies_from_the_cli(tmp_path, planned_15):
-    assert main(["plan", "--te", "2.0", "--out", str(tmp_path / "plan")]) == 0
+def test_a_plan_on_disk_flies_from_the_cli(tmp_path, robot):
+    assert main(["plan", "--te", "2.0", "--no-shaped", "--out", str(tmp_path / "plan")]) == 0
     written = json.loads((tmp_path / "plan" / "plan.json").read_text())
     assert written["summary"]["feasible"] and (tmp_path / "plan" / "plan_margin.png").exists()
     trajectory = load_plan(tmp_path / "plan" / "plan.json")
@@ -270,14 +278,17 @@ def test_a_plan_on_disk_flies_from_the_cli(tmp_path, planned_15):
     assert summary["effector_error_mm"]["rms"] < 0.3
     with pytest.raises(InputError, match="no plan"):
         load_plan(tmp_path / "missing.json")
-    again = load_plan(save_plan(planned_15, tmp_path / "again.json"))
-    np.testing.assert_array_equal(again.waypoints, planned_15.trajectory.waypoints)
+    shaped = plan(robot=robot, t_e=1.5, max_iterations=2)  # a few steps: bumps to keep
+    assert np.any(shaped.trajectory.bumps)
+    again = load_plan(save_plan(shaped, tmp_path / "again.json"))
+    np.testing.assert_array_equal(again.waypoints, shaped.trajectory.waypoints)
+    np.testing.assert_array_equal(again.bumps, shaped.trajectory.bumps)
     assert again.durations.tolist() == [1.5] * 4
 
 
 def test_a_timing_too_fast_for_any_plan_gets_a_slower_one_suggested(robot):
     with pytest.raises(TrajectoryError, match="roll reverses") as info:
-        plan(robot=robot, t_e=0.95)
+        plan(robot=robot, t_e=0.95, shaped=False)
     message = str(info.value)
     slower = float(message.split("fly it from t_e = ")[1].split(" s")[0])
     assert 0.95 < slower < 1.31 and "flypar plan --fastest" in message

@@ -27,6 +27,8 @@ from ..robot.robot import Robot
 
 #: The longest sampling period (s) of a plan's inverse dynamics.
 PLAN_PERIOD = 0.05
+#: Every how many samples the drones' distance is computed (linear between).
+DISTANCE_STRIDE = 4
 
 
 @dataclass(frozen=True)
@@ -104,12 +106,16 @@ class DemandEvaluator:
         return Demand(rolls, q9, v9, torques, rotors, distance)
 
     def _drone_distance(self, q9: np.ndarray) -> np.ndarray:
-        """|G1 − G2| (N,) (m) at each configuration."""
-        out = np.empty(len(q9))
-        for k, q in enumerate(q9):
-            positions = self.robot.joint_positions(q)
-            out[k] = np.linalg.norm(positions["G1"] - positions["G2"])
-        return out
+        """|G1 − G2| (N,) (m) at each configuration: Pinocchio's at every
+        :data:`DISTANCE_STRIDE`-th and the last, linear between them (the discs' clearance
+        varies slowly: a few mm off at the planner's sampling)."""
+        n = len(q9)
+        at = np.unique(np.append(np.arange(0, n, DISTANCE_STRIDE), n - 1))
+        distance = np.empty(len(at))
+        for j, k in enumerate(at):
+            positions = self.robot.joint_positions(q9[k])
+            distance[j] = np.linalg.norm(positions["G1"] - positions["G2"])
+        return np.interp(np.arange(n), at, distance)
 
 
 __all__ = ["PLAN_PERIOD", "Demand", "DemandEvaluator"]

@@ -52,6 +52,12 @@ SAMPLES_PER_EDGE = 100
 #: How many times the search for rolls that exist restarts Nelder–Mead from its result.
 NELDER_MEAD_RESTARTS = 4
 BUMP_RANGE = 0.5
+#: The roll rate (rad/s) over which a sample counts as near a turn of α in the planner's
+#: smooth form of the reversal condition (:meth:`_Problem.reversal_margins`).
+TURN_RATE = 1.0
+#: How much tighter (–) that smooth form holds the limit than the turns' ratio, for the
+#: turns between samples.
+TURN_SLACK = 0.02
 
 
 @dataclass(frozen=True)
@@ -192,14 +198,13 @@ class _Problem:
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """Every constraint (≥ 0 when it holds, scaled to O(1))."""
-        _, d, turns = self.demand(x)
+        _, d, _ = self.demand(x)
         lim = self.limits
         f = d.rotor_forces
-        worst = max((turn.ratio for turn in turns), default=0.0)
         parts = [
             (f.min(axis=1) - self.low - lim.rotor_margin) / 5.0,
             (self.high - lim.rotor_margin - f.max(axis=1)) / 5.0,
-            [1.0 - lim.reversal_margin - worst],
+            self.reversal_margins(d),  # the turns' ratios, smoothly (violation() checks them)
             (d.drone_distance - 2.0 * self.robot.params.arm_length - lim.clearance) * 10.0,
             math.radians(lim.tilt_max) - np.abs(d.rolls.roll).max(axis=1),
             np.abs(np.sin(d.q9[:, 6])) - SINGULARITY_THRESHOLD - lim.singular_margin,
@@ -207,6 +212,21 @@ class _Problem:
         if self.walls:
             parts.append(self._wall_clearance(d) * 10.0)
         return np.concatenate([np.ravel(p) for p in parts])
+
+    def reversal_margins(self, d: Demand) -> np.ndarray:
+        """(N, 2) the reversal condition in a form smooth in the shapes, ≥ 0 when it holds.
+
+        The turns' ratio jumps where a new turn of α appears, which gradients do not
+        survive. Every sample's ``8 m_d d_i α̈_i / |F_i|`` is held below the limit
+        instead, less ``(α̇_i / TURN_RATE)²``: at a turn (α̇ = 0) that is the turn's ratio,
+        a sample away from any turn is left free, and a turn appearing moves it smoothly.
+        """
+        r = d.rolls
+        inertia = self.robot.params.drone_mass * np.array(self.robot.params.offsets)
+        rate = np.gradient(r.alpha, r.dt, axis=0)
+        ratio = 8.0 * inertia * np.gradient(rate, r.dt, axis=0) / r.force
+        limit = 1.0 - self.limits.reversal_margin - TURN_SLACK
+        return limit - ratio + (rate / TURN_RATE) ** 2
 
     def _wall_clearance(self, d: Demand) -> np.ndarray:
         """The signed distance (m) of the tool and the drones' discs from each wall, less
@@ -289,7 +309,7 @@ def plan(
     limits: PlanLimits | None = None,
     walls: Wall | list[Wall] | tuple[Wall, ...] | None = None,
     dt: float | None = None,
-    shaped: bool = False,
+    shaped: bool = True,
     polish: bool = True,
     max_iterations: int = 40,
     engine: str | None = None,
@@ -314,7 +334,8 @@ def plan(
     dt : the inverse dynamics' sampling period (s); default: the shortest edge over
         :data:`SAMPLES_PER_EDGE`, at most :data:`~.inverse.PLAN_PERIOD`.
     shaped : also shape each edge's middle (:class:`~.trajectory.ShapedTrajectory`'s
-        bumps); False: the shapes at the waypoints alone.
+        bumps, the default); False: the shapes at the waypoints alone (a few times
+        faster to plan, a higher peak).
     polish : when the first guess's rolls do not exist and the planner has first found
         shapes whose rolls do, go on to the objective from there (False: return those
         shapes; :func:`fastest` asks only whether a timing flies).

@@ -103,35 +103,51 @@ def square_limits(
     time_range: tuple[float, float] = (0.9, 3.0),
     tolerance: tuple[float, float] = (0.02, 0.01),
     planned_fastest: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> SquareLimits:
     """The :class:`SquareLimits` of ``params`` (default: docs/model.md's): the tool mass by
     bisection in ``mass_range`` (kg) to ``tolerance[0]``, the edge time in ``time_range``
     (s) to ``tolerance[1]``. ``planned_fastest`` False skips the slowest search (a plan with
-    mid-edge bumps per step)."""
+    mid-edge bumps per step). ``progress``, if given, receives a line per step."""
     params = RobotParams() if params is None else params
     limits = PlanLimits(rotor_margin=rotor_margin)
+
+    def told(question: str, unit: str, flies: Callable[[float], bool]):
+        def step(value: float) -> bool:
+            answer = flies(value)
+            if progress is not None:
+                progress(f"  {question} {value:.3f} {unit}: {'yes' if answer else 'no'}")
+            return answer
+
+        return step
 
     def with_tool(mass: float) -> RobotParams:
         return replace(params, effector_mass=mass)
 
     low, high = mass_range
     heaviest_paper = bisect(
-        lambda m: paper_square_flies(with_tool(m), t_e, rotor_margin), low, high, tolerance[0]
-    )
+        told("the paper's shapes carry", "kg",
+             lambda m: paper_square_flies(with_tool(m), t_e, rotor_margin)),
+        low, high, tolerance[0],
+    )  # fmt: skip
     heaviest_planned = bisect(
-        lambda m: planned_square_flies(with_tool(m), t_e, limits), low, high, tolerance[0]
-    )
+        told("planned shapes carry", "kg",
+             lambda m: planned_square_flies(with_tool(m), t_e, limits, shaped=True)),
+        low, high, tolerance[0],
+    )  # fmt: skip
     slow, fast = time_range[1], time_range[0]
-    fastest_paper = bisect(lambda t: paper_square_flies(params, t, 0.0), slow, fast, tolerance[1])
+    fastest_paper = bisect(
+        told("the paper's shapes fly t_e =", "s", lambda t: paper_square_flies(params, t, 0.0)),
+        slow, fast, tolerance[1],
+    )  # fmt: skip
     fastest_planned = None
     if planned_fastest:
         relaxed = PlanLimits(rotor_margin=0.0)
         fastest_planned = bisect(
-            lambda t: planned_square_flies(params, t, relaxed, shaped=True, polish=False),
-            slow,
-            fast,
-            tolerance[1],
-        )
+            told("planned shapes fly t_e =", "s",
+                 lambda t: planned_square_flies(params, t, relaxed, shaped=True, polish=False)),
+            slow, fast, tolerance[1],
+        )  # fmt: skip
     return SquareLimits(
         heaviest_paper, heaviest_planned, fastest_paper, fastest_planned, t_e, rotor_margin
     )
