@@ -31,6 +31,8 @@ from ..robot.robot import Robot
 
 #: Sampling period of the pre-run trajectory check (s).
 CHECK_PERIOD = 0.01
+#: How far (N) the crossing condition may miss zero at a crossing of the singularity.
+CROSSING_TOLERANCE = 0.01
 #: How far the first waypoint may sit from the start pose: (m, rad).
 START_TOLERANCE = (0.05, 0.1)
 #: Shortest summary window a run may have (s).
@@ -100,8 +102,12 @@ def check_trajectory(
 ) -> None:
     """Refuse a desired trajectory that is unsafe or mistaken anywhere in [0, duration].
 
-    * Its angles φ and q21 must lie in [−π, π] at every waypoint (a value in
-      degrees by mistake is refused, with its value in degrees suggested).
+    * Its angles φ and q21 must lie in [−2π, 2π] at every waypoint (a value in
+      degrees by mistake is refused, with its value in degrees suggested). Angles are
+      unwrapped: q21 in (π, 2π) is the other assembly mode, the tool above the drones.
+    * Where q21 crosses a multiple of π (the links aligned), the crossing condition
+      ``uᵀ (M_p q̈_p + c_p) = 0`` must hold within :data:`CROSSING_TOLERANCE`
+      (:mod:`flypar.robot.singularity`): the message says what the motion asks there.
     * With ``start_q_p`` (4,), the first waypoint must lie within
       :data:`START_TOLERANCE` of it: the robot starts at rest there.
     * Sampled every :data:`CHECK_PERIOD` s (and at every waypoint): ``|sin q21|``
@@ -118,9 +124,9 @@ def check_trajectory(
     for k, point in enumerate(points):
         for index in (2, 3):
             angle = float(point[index])
-            if abs(angle) > math.pi:
+            if abs(angle) > 2.0 * math.pi:
                 raise TrajectoryError(
-                    f"{what} {k} has {_NAMES[index]} = {angle:g} rad, outside [−π, π]: angles "
+                    f"{what} {k} has {_NAMES[index]} = {angle:g} rad, outside [−2π, 2π]: angles "
                     f"are in radians (did you mean {math.radians(angle):.4g} rad = {angle:g}°?)",
                     float(when[k]),
                     angle,
@@ -139,6 +145,7 @@ def check_trajectory(
                 float(when[0]),
                 float(points[0, i]),
             )
+    planned = _check_crossings(robot, trajectory, duration)
     times = np.arange(0.0, duration + 0.5 * CHECK_PERIOD, CHECK_PERIOD)
     if moves(trajectory):
         times = np.union1d(times, when[when <= duration])
@@ -149,9 +156,16 @@ def check_trajectory(
         q9[list(Q_P)] = q_p
         margin = abs(np.sin(q9[6]))
         if margin < threshold:
+            words = ""
+            if planned:
+                words = (
+                    f"; its crossing at t = {planned[0]:.3f} s satisfies the crossing "
+                    "condition, but the cascade does not fly through the band "
+                    "(docs/reconfiguration.md)"
+                )
             raise TrajectoryError(
                 f"desired q21 = {q9[6]:.4f} rad is within the singular band "
-                f"(|sin q21| = {margin:.4f} < {threshold:g}: the links are nearly aligned)",
+                f"(|sin q21| = {margin:.4f} < {threshold:g}: the links are nearly aligned)" + words,
                 float(t),
                 margin,
             )
@@ -164,6 +178,34 @@ def check_trajectory(
                 float(t),
                 distance,
             )
+
+
+def _check_crossings(robot: Robot, trajectory, duration: float) -> list[float]:
+    """Refuse a crossing of the Type-2 singularity whose condition does not hold; return the
+    times (s) of those within [0, ``duration``] that hold."""
+    from ..planning.crossing import crossings
+
+    if not moves(trajectory):
+        return []
+    held = []
+    for crossing in crossings(robot, trajectory):
+        if crossing.time > duration:
+            break
+        c = crossing.condition
+        if abs(c.force) > CROSSING_TOLERANCE:
+            n = c.across
+            raise TrajectoryError(
+                f"crossing the Type-2 singularity (the links aligned) at t = {crossing.time:.3f} s "
+                f"needs {c.force:.2f} N along the bar's uncontrollable direction: the tool must "
+                f"accelerate at {c.needed_acceleration:.2f} m/s² across the bar (along "
+                f"(y, z) = ({n[0]:.2f}, {n[1]:.2f})), the plan gives "
+                f"{c.tool_acceleration:.2f} (docs/reconfiguration.md; "
+                "flypar.planning.flip_trajectory satisfies it)",
+                crossing.time,
+                c.force,
+            )
+        held.append(crossing.time)
+    return held
 
 
 def check_rolls(robot: Robot, trajectory, chain_forces=None) -> None:

@@ -1,0 +1,106 @@
+"""Crossing the Type-2 singularity: the condition against a hand derivation, the joint
+forces along a crossing that keeps it and one that does not, and the check before a run."""
+
+import math
+
+import numpy as np
+import pytest
+from planar_lagrangian import planar_model
+
+import flypar
+from flypar.planning.crossing import FlipTrajectory, crossings, flip_trajectory, mirrored
+from flypar.robot.dynamics import chain_dynamics
+from flypar.robot.kinematics import chain_jacobian
+from flypar.robot.singularity import crossing_condition
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return flypar.load_robot()
+
+
+@pytest.fixture(scope="module")
+def flip(robot):
+    return flip_trajectory(robot)
+
+
+@pytest.fixture(scope="module")
+def plain(flip):
+    """The same shapes without the lift: the tool at its height through the crossing."""
+    return FlipTrajectory(flip.waypoints, flip.durations, flip.start, np.zeros(1), flip.lift_time)
+
+
+def _joint_forces(robot, trajectory, t) -> float:
+    """|w| = |J_p⁻ᵀ (M_p q̈_p + c_p)| (N), eq. (7), at ``t`` (off the crossing itself)."""
+    q_p, qd_p, qdd_p = (a[0] for a in trajectory.evaluate(np.array([t])))
+    q9, v9 = np.zeros(9), np.zeros(9)
+    q9[[1, 2, 5, 6]], v9[[1, 2, 5, 6]] = q_p, qd_p
+    M_p, c_p = chain_dynamics(robot, q9, v9)
+    return float(np.linalg.norm(np.linalg.solve(chain_jacobian(robot, q9).T, M_p @ qdd_p + c_p)))
+
+
+def test_the_condition_matches_the_hand_derivation_for_a_horizontal_bar(robot):
+    """Bar horizontal (φ = 0, q21 = π): joints ① and ② fixed, the tool moving up at 1 m/s
+    turns link 1 at −1/l and q21 at 2/l. At rest, gravity asks (m_e + m_l) g along it (the
+    links' CoMs move half as fast as the tool), and only a free fall cancels it."""
+    p = robot.params
+    l, g = p.link_length, p.gravity
+    q_p = np.array([0.1, 1.5, 0.0, math.pi])
+    at_rest = crossing_condition(robot, q_p, np.zeros(4), np.zeros(4))
+    u = np.array([0.0, 1.0, -1.0 / l, 2.0 / l])
+    np.testing.assert_allclose(at_rest.u, u, atol=1e-12)
+    np.testing.assert_allclose(at_rest.across, [0.0, 1.0], atol=1e-12)
+    assert at_rest.force == pytest.approx((p.effector_mass + p.link_mass) * g, rel=1e-12)
+    assert at_rest.needed_acceleration == pytest.approx(-g, rel=1e-12)
+    # in motion: uᵀ (M q̈ + c) from the Lagrangian of the planar chain (sympy)
+    M_fn, c_fn = planar_model(p, with_drones=False)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        qd_p, qdd_p = rng.normal(size=4), rng.normal(size=4)
+        condition = crossing_condition(robot, q_p, qd_p, qdd_p)
+        hand = u @ (M_fn(q_p) @ qdd_p + c_fn(q_p, qd_p))
+        assert condition.force == pytest.approx(hand, rel=1e-9, abs=1e-9)
+
+
+def test_the_flip_lifts_the_tool_into_a_free_fall_at_the_crossing(robot, flip):
+    (crossing,) = crossings(robot, flip)
+    assert crossing.time == pytest.approx(flip.start + 0.5 * flip.durations[0], abs=1e-8)
+    c = crossing.condition
+    assert abs(c.force) < 1e-8
+    assert c.tool_acceleration == pytest.approx(-robot.params.gravity, abs=1e-6)
+    assert flip.lifts[0] == pytest.approx(0.297, abs=1e-3)  # 1.5 m up to 1.797 m
+    np.testing.assert_allclose(flip.waypoints[1], mirrored(flip.waypoints[0]))
+    assert flip.waypoints[1, 3] == pytest.approx(math.radians(300.0))  # the other mode
+
+
+def test_the_joint_forces_stay_bounded_only_where_the_condition_holds(robot, flip, plain):
+    """Eq. (7)'s |w| near the crossing: the flip's tends to a limit (0.63 N), the plain
+    shapes' grows like 1 / |t − t_c| (2.52 N·s / |t − t_c|)."""
+    t_c = crossings(robot, flip)[0].time
+    kept = [_joint_forces(robot, flip, t_c + e) for e in (1e-3, 1e-4, 1e-5)]
+    grown = [_joint_forces(robot, plain, t_c + e) for e in (1e-3, 1e-4, 1e-5)]
+    assert max(kept) < 1.0 and kept[1] == pytest.approx(kept[2], rel=0.02)
+    assert grown[1] / grown[0] == pytest.approx(10.0, rel=0.01)
+    assert grown[2] / grown[1] == pytest.approx(10.0, rel=0.01)
+    assert grown[2] * 1e-5 == pytest.approx(2.52, abs=0.01)
+    times = np.linspace(flip.start, flip.end, 1001)
+    times = times[np.abs(times - t_c) > 1e-6]
+    assert max(_joint_forces(robot, flip, t) for t in times) < 20.0  # 17.7 N
+
+
+def test_a_crossing_that_breaks_the_condition_is_refused_before_the_run(plain):
+    with pytest.raises(flypar.TrajectoryError) as info:
+        flypar.simulate("stabilise", trajectory=plain, duration=8.0)
+    message = str(info.value)
+    assert "t = 4.250 s" in message and "needs 7.36 N along the bar's uncontrollable" in message
+    assert "accelerate at -9.81 m/s² across the bar" in message and "gives 0.00" in message
+
+
+def test_a_planned_crossing_passes_its_condition_and_stops_at_the_band(flip):
+    """Unwrapped angles: the flip's q21 = 300° is the other mode, not a unit mistake. The
+    cascade does not fly through the band: the run is still refused, saying why."""
+    with pytest.raises(flypar.TrajectoryError, match="satisfies the crossing condition"):
+        flypar.simulate("stabilise", trajectory=flip, duration=8.0)
+    degrees = flypar.Trajectory(np.array([flip.waypoints[0], [0.0, 1.5, 60.0, 60.0]]), [2.0])
+    with pytest.raises(flypar.TrajectoryError, match=r"outside \[−2π, 2π\].*did you mean"):
+        flypar.simulate("stabilise", trajectory=degrees, duration=3.0)
