@@ -146,6 +146,10 @@ def flip_trajectory(
     The shape follows the degree-9 profile, so the links align mid-edge (q21 = π, φ = 0:
     the bar horizontal). The condition is affine in the lift's height: it is solved from
     two evaluations of Pinocchio's terms at the crossing.
+
+    Its joint forces stay bounded, but the drones cannot fly it: at the crossing φ̈ = 0, so
+    their joints fall with the tool at −g, and its open-loop inverse asks rotor forces far
+    beyond 0–12 N (docs/reconfiguration.md, "What is not done").
     """
     robot = load_robot() if robot is None else robot
     q_p = default_configuration()[[1, 2, 5, 6]] if q_p is None else np.asarray(q_p, float)
