@@ -1,6 +1,7 @@
 """Planning the chain's motion before a run: what a reference asks of the drones
 (:mod:`.inverse`), the shapes that keep it within their limits (:mod:`.planner`, the paper's
-future work on payload-aware trajectories) and plans on disk (:mod:`.io`)."""
+future work on payload-aware trajectories), plans on disk (:mod:`.io`), and crossings of
+the Type-2 singularity (:mod:`.crossing`)."""
 
 from .inverse import PLAN_PERIOD, Demand, DemandEvaluator
 from .io import load_plan, save_plan

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control.trajectory import SQUARE_START, Trajectory
+from ..control.trajectory_template import evaluate_checked
 from ..errors import InputError
 from ..robot.model import default_configuration
 from ..robot.robot import Robot, load_robot
@@ -50,7 +51,7 @@ def crossing_times(trajectory, period: float = CROSSING_PERIOD) -> list[float]:
     t = np.arange(trajectory.start, trajectory.end + 0.5 * period, period)
 
     def sine(times):
-        return np.sin(trajectory.evaluate(np.atleast_1d(times))[0][:, 3])
+        return np.sin(evaluate_checked(trajectory, np.atleast_1d(times))[0][:, 3])
 
     s = sine(t)
     times = []

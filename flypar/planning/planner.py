@@ -3,14 +3,16 @@
 The tool's path is given: its positions (y, z) at the waypoints, the square's corners or
 one's own, reached at rest. The chain's shape there, (φ, q21), is free, and the planner
 chooses it (the first waypoint's stays the start pose's). Between two waypoints every
-coordinate follows the same degree-9 rest-to-rest profile (:class:`flypar.Trajectory`).
+coordinate follows the same degree-9 rest-to-rest profile (:class:`flypar.Trajectory`), and
+by default the shape also moves mid-edge (:class:`~.trajectory.ShapedTrajectory`'s bumps).
 
 A candidate is judged by what it asks of the drones, :class:`~.inverse.Demand`: Pinocchio's
 inverse dynamics along the motion with the drones' exact rolls. The constraints, each with
 a margin (:class:`PlanLimits`):
 
 * every rotor force within [rotor_force_min, rotor_force_max];
-* every roll reversal's ratio ``8 m_d d α̈ / |F|`` below 1 (:mod:`flypar.control.rolls`);
+* every roll reversal's ratio ``8 m_d d α̈ / |F|`` below 1 (:mod:`flypar.control.rolls`),
+  held by SLSQP in a form smooth in the shapes (:meth:`_Problem.reversal_margins`);
 * the drones' rotor discs apart, ``|G1 − G2| ≥ 2 L``;
 * q21 out of the singular band, and in the tool-below mode (0 < q21 < π);
 * each drone's tilt |φ_i| below ``tilt_max``;
