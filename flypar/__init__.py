@@ -38,7 +38,7 @@ from .errors import (
     SingularityError,
     TrajectoryError,
 )
-from .planning import Plan, PlanLimits, ShapedTrajectory, load_plan, plan
+from .planning import Plan, PlanLimits, ShapedTrajectory, load_plan, plan, save_plan
 from .robot.capability import force_capability
 from .robot.equilibrium import HoverEquilibrium, hover_equilibrium
 from .robot.model import COORDINATES, Q_P, default_configuration
@@ -126,6 +126,7 @@ __all__ = [
     "hold",
     "hover_equilibrium",
     "load_plan",
+    "save_plan",
     "load_robot",
     "out_of_plane_settings",
     "plan",

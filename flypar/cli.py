@@ -343,9 +343,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = {"stabilize": "stabilise"}.get(args.command, args.command)
     (params, plant_params), gains = _robot_and_plant(args), _load_gains(args)
     disturbances = _disturbances(args)
-    extra = {"t_e": args.te} if scenario == "square" else {}  # the others have no --te
-    if scenario == "square" and args.plan is not None:  # the planner's shapes (flypar plan)
-        extra["trajectory"] = _planned_square(args, params)
+    extra = {}
+    if scenario == "square":  # the others have no --te
+        extra["t_e"] = 3.0 if args.te is None else args.te
+        if args.plan is not None:  # the planner's shapes (flypar plan)
+            extra["trajectory"] = _planned_square(args, params, extra["t_e"])
     offboard = _offboard(args)
     if offboard is not None:
         extra["offboard"] = offboard
@@ -401,17 +403,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _planned_square(args: argparse.Namespace, params):
-    """The square's trajectory of ``--plan``: read from its FILE, or planned now at --te."""
+def _planned_square(args: argparse.Namespace, params, t_e: float):
+    """The square's trajectory of ``--plan``: read from its FILE (whose edge times an explicit
+    --te must match), or planned now at ``t_e``."""
+    from .errors import InputError
     from .planning import load_plan, plan
     from .robot.robot import load_robot
 
     if args.plan != "now":
-        return load_plan(args.plan)
-    print(f"planning the square's shapes at t_e = {args.te:g} s…", flush=True)
-    result = plan(robot=load_robot(params), t_e=args.te)
+        trajectory = load_plan(args.plan)
+        edges = trajectory.durations
+        if args.te is not None and any(abs(e - args.te) > 1e-9 for e in edges):
+            raise InputError(
+                f"--te {args.te:g} s disagrees with the edge times of {args.plan} "
+                f"({', '.join(f'{e:g}' for e in edges)} s): fly it without --te, or plan "
+                f"again with flypar plan --te {args.te:g}"
+            )
+        return trajectory
+    print(f"planning the square's shapes at t_e = {t_e:g} s…", flush=True)
+    result = plan(robot=load_robot(params), t_e=t_e)
     peak = result.peak_rotor_force
-    print(f"planned the square's shapes at t_e = {args.te:g} s: peak rotor force {peak:.2f} N")
+    print(f"planned the square's shapes at t_e = {t_e:g} s: peak rotor force {peak:.2f} N")
     return result.trajectory
 
 
@@ -697,9 +709,8 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
         parser.add_argument(
             "--te",
             type=_positive,
-            default=3.0,
             metavar="S",
-            help="time per edge of the square (s, default 3)",
+            help="time per edge of the square (s, default 3; with --plan FILE, the plan's)",
         )
         _add_plan_flag(parser)
     parser.add_argument(
@@ -1022,7 +1033,8 @@ def _add_plan_command(command) -> None:
     p = command(
         "plan",
         _cmd_plan,
-        "choose the square's chain shapes that keep the rotors farthest from their limits",
+        "choose the square's chain shapes for the rotors: the lowest peak force (default) or "
+        "the widest margin to their limits",
     )
     _add_params(p)
     p.add_argument(

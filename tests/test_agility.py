@@ -263,9 +263,20 @@ def test_the_planner_refuses_bad_input(robot):
         PlanLimits(rotor_margin=-1.0)
     with pytest.raises(ParameterError, match="tilt_max"):
         PlanLimits(tilt_max=95.0)
+    corners = np.array([[0.0, 1.5, 1.0, 1.0], [0.4, 1.5, 1.0, 1.0]])
+    with pytest.raises(InputError, match=r"waypoint 1 has φ = 60 rad.*did you mean 1.047 rad"):
+        plan(corners * [1, 1, 60, 60], robot=robot)
+    other_mode, missing = corners.copy(), corners.copy()
+    other_mode[1, 3], missing[1, 1] = 4.0, np.nan
+    with pytest.raises(InputError, match="waypoint 1 has q21 = 4 rad: the planner searches"):
+        plan(other_mode, robot=robot)
+    with pytest.raises(InputError, match="waypoint 1 has a value that is not finite"):
+        plan(missing, robot=robot)
+    with pytest.raises(ParameterError, match="rotor_margin.*leaves no force"):
+        plan(robot=robot, limits=PlanLimits(rotor_margin=7.0))
 
 
-def test_a_plan_on_disk_flies_from_the_cli(tmp_path, robot):
+def test_a_plan_on_disk_flies_from_the_cli(tmp_path, robot, capsys):
     assert main(["plan", "--te", "2.0", "--no-shaped", "--out", str(tmp_path / "plan")]) == 0
     written = json.loads((tmp_path / "plan" / "plan.json").read_text())
     assert written["summary"]["feasible"] and (tmp_path / "plan" / "plan_margin.png").exists()
@@ -275,7 +286,10 @@ def test_a_plan_on_disk_flies_from_the_cli(tmp_path, robot):
     assert main(["square", "--te", "2.0", "--plan", str(tmp_path / "plan" / "plan.json"),
                  "--quiet", "--out", str(out), "--no-replay"]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["effector_error_mm"]["rms"] < 0.3
+    assert summary["effector_error_mm"]["rms"] < 0.3 and summary["t_e_s"] == 2.0
+    status = main(["square", "--te", "3", "--plan", str(tmp_path / "plan" / "plan.json"),
+                   "--quiet", "--out", str(tmp_path / "other")])  # fmt: skip
+    assert status == 2 and "--te 3 s disagrees with the edge times" in capsys.readouterr().err
     with pytest.raises(InputError, match="no plan"):
         load_plan(tmp_path / "missing.json")
     shaped = plan(robot=robot, t_e=1.5, max_iterations=2)  # a few steps: bumps to keep
@@ -300,3 +314,10 @@ def test_the_kernels_joint_forces_are_the_references(robot, forces):
 
     states = square(1.5).evaluate(np.linspace(3.0, 9.0, 61))
     np.testing.assert_allclose(forces(*states), python_chain_forces(robot)(*states), atol=1e-12)
+
+
+def test_the_limits_report_says_what_it_did_not_search():
+    from flypar.studies.limits import SquareLimits
+
+    lines = SquareLimits(1.05, 1.62, 1.31, None, 3.0, 1.0, searched_fastest_planned=False).lines()
+    assert "planned not searched (--quick)" in lines[1] and "planned 1.620 kg" in lines[0]

@@ -104,3 +104,12 @@ def test_a_planned_crossing_passes_its_condition_and_stops_at_the_band(flip):
     degrees = flypar.Trajectory(np.array([flip.waypoints[0], [0.0, 1.5, 60.0, 60.0]]), [2.0])
     with pytest.raises(flypar.TrajectoryError, match=r"outside \[−2π, 2π\].*did you mean"):
         flypar.simulate("stabilise", trajectory=degrees, duration=3.0)
+
+
+def test_the_flip_refuses_bad_input(robot):
+    with pytest.raises(flypar.InputError, match="q_p must have shape"):
+        flip_trajectory(robot, q_p=np.array([0.0, 1.5, 1.0]))
+    with pytest.raises(flypar.InputError, match="duration must be a positive number"):
+        flip_trajectory(robot, duration=-1.0)
+    with pytest.raises(flypar.InputError, match="tool below the drones"):
+        flip_trajectory(robot, q_p=np.array([0.0, 1.5, -1.0, 4.0]))

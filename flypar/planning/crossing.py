@@ -27,6 +27,7 @@ from ..errors import InputError
 from ..robot.model import default_configuration
 from ..robot.robot import Robot, load_robot
 from ..robot.singularity import CrossingCondition, crossing_condition
+from ..validation import as_vector
 from .trajectory import BUMPS
 
 #: Sampling period (s) of the search for crossings.
@@ -153,7 +154,10 @@ def flip_trajectory(
     beyond 0–12 N (docs/reconfiguration.md, "What is not done").
     """
     robot = load_robot() if robot is None else robot
-    q_p = default_configuration()[[1, 2, 5, 6]] if q_p is None else np.asarray(q_p, float)
+    q_p = default_configuration()[[1, 2, 5, 6]] if q_p is None else as_vector(q_p, 4, "q_p")
+    for name, value in (("duration", duration), ("lift_time", lift_time)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+            raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
     if not (0.0 < q_p[3] < math.pi):
         raise InputError(
             f"a flip starts with the tool below the drones (0 < q21 < π), got q21 = {q_p[3]:g} rad"

@@ -426,12 +426,16 @@ def _problem(robot, waypoints, t_e, durations, start, limits, walls, dt, engine,
     if waypoints is None:
         w = base.copy()
     else:
-        w = np.atleast_2d(np.asarray(waypoints, dtype=float))
-        if w.ndim != 2 or w.shape[1] not in (2, 4) or len(w) < 2 or not np.all(np.isfinite(w)):
+        given = np.asarray(waypoints, dtype=float)
+        w = np.atleast_2d(given)
+        if w.ndim != 2 or w.shape[1] not in (2, 4) or len(w) < 2:
             raise InputError(
                 f"waypoints must be (n, 2) tool positions (y, z) in m, or (n, 4) with shapes, "
-                f"n ≥ 2, finite; got shape {w.shape}"
+                f"n ≥ 2; got shape {given.shape}"
             )
+        if not np.all(np.isfinite(w)):
+            k, i = np.argwhere(~np.isfinite(w))[0]
+            raise InputError(f"waypoint {k} has a value that is not finite: column {i} = {w[k, i]}")
         if w.shape[1] == 2:  # the start pose's shape as the first guess everywhere
             w = np.column_stack([w, np.tile(base[0, 2:], (len(w), 1))])
         if np.abs(w[0, :2] - base[0, :2]).max() > 0.05:
@@ -440,6 +444,7 @@ def _problem(robot, waypoints, t_e, durations, start, limits, walls, dt, engine,
                 f"pose's tool ({base[0, 0]:.3f}, {base[0, 1]:.3f}) m"
             )
         w[0, 2:] = base[0, 2:]
+    _check_shapes(w)
     if durations is None:
         if not (isinstance(t_e, (int, float)) and math.isfinite(t_e) and t_e > 0):
             raise InputError(f"edge time t_e must be a positive number of seconds, got {t_e!r}")
@@ -448,10 +453,35 @@ def _problem(robot, waypoints, t_e, durations, start, limits, walls, dt, engine,
     if durations.shape != (len(w) - 1,) or not np.all(durations > 0):
         raise InputError(f"durations must be {len(w) - 1} positive edge times (s)")
     walls = () if walls is None else ((walls,) if isinstance(walls, Wall) else tuple(walls))
+    p = robot.params
+    if p.rotor_force_max - p.rotor_force_min <= 2.0 * limits.rotor_margin:
+        raise ParameterError(
+            "rotor_margin",
+            limits.rotor_margin,
+            f"leaves no force within the rotors' [{p.rotor_force_min:g}, "
+            f"{p.rotor_force_max:g}] N once kept off both limits",
+        )
     evaluator = DemandEvaluator(robot, engine)
     if dt is None:
         dt = min(PLAN_PERIOD, float(durations.min()) / SAMPLES_PER_EDGE)
     return _Problem(robot, w, durations, float(start), limits, walls, evaluator, dt, shaped)
+
+
+def _check_shapes(w: np.ndarray) -> None:
+    """Refuse first-guess shapes (rad) that are degrees by mistake, or outside the
+    tool-below mode the planner searches (0 < q21 < π, out of the singular band)."""
+    for k, (phi, q21) in enumerate(w[:, 2:]):
+        for name, angle in (("φ", phi), ("q21", q21)):
+            if abs(angle) > 2.0 * math.pi:
+                raise InputError(
+                    f"waypoint {k} has {name} = {angle:g} rad: angles are in radians (did you "
+                    f"mean {math.radians(angle):.4g} rad = {angle:g}°?)"
+                )
+        if not (math.sin(q21) > SINGULARITY_THRESHOLD and 0.0 < q21 < math.pi):
+            raise InputError(
+                f"waypoint {k} has q21 = {q21:.4g} rad: the planner searches shapes with the tool "
+                f"below the drones, 0 < q21 < π and |sin q21| > {SINGULARITY_THRESHOLD:g}"
+            )
 
 
 def _feasible_rolls(problem: _Problem, x0: np.ndarray, max_iterations: int):

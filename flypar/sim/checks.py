@@ -248,7 +248,10 @@ def check_rolls(robot: Robot, trajectory, chain_forces=None) -> None:
                 )
             else:
                 message += f"; with these chain shapes its edges must last {scale:.3f} × longer"
-    message += "; or let the planner choose the shapes: flypar square --plan (flypar.plan)"
+    message += (
+        "; or let the planner choose the shapes: flypar square --plan (flypar.plan), and "
+        "flypar plan --fastest for the shortest edge time they allow"
+    )
     raise TrajectoryError(message, turn.time, turn.ratio)
 
 

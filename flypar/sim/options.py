@@ -33,7 +33,8 @@ class SimulationOptions:
     """The options of :func:`simulate` (the CLI's flags), as the run used them."""
 
     scenario: str = "square"
-    t_e: float = 3.0
+    t_e: float | None = 3.0
+    """The square's edge time (s); a trajectory of one's own: its edges' (None if unequal)."""
     noise: float = 1e-3
     seed: int = 0
     duration: float | None = None

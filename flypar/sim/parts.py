@@ -287,6 +287,15 @@ class Follow(Task):
     def scenario(self) -> str:  # type: ignore[override]
         return self.name
 
+    @property
+    def t_e(self) -> float | None:
+        """The trajectory's edge time (s) where all its edges take the same (a planned square),
+        else None: what the summary records as ``t_e_s``."""
+        edges = np.asarray(getattr(self.trajectory, "durations", ()), dtype=float)
+        if edges.size and np.allclose(edges, edges[0]):
+            return float(edges[0])
+        return None
+
     def desired(self, start_q_p: np.ndarray):
         return self.trajectory
 

@@ -41,6 +41,8 @@ class SquareLimits:
     """s, the shortest edge time of planned shapes (None when not searched)."""
     t_e: float
     rotor_margin: float
+    searched_fastest_planned: bool = True
+    """Whether the planned shapes' fastest edge time was searched (not with ``--quick``)."""
 
     def lines(self) -> list[str]:
         """The report, one line each."""
@@ -53,7 +55,12 @@ class SquareLimits:
             f"{self.rotor_margin:g} N): the paper's shapes {show(self.heaviest_tool_paper, 'kg')}, "
             f"planned {show(self.heaviest_tool_planned, 'kg')}",
             f"fastest edge time (the rolls exist, rotors within their limits): the paper's "
-            f"shapes {show(self.fastest_paper, 's')}, planned {show(self.fastest_planned, 's')}",
+            f"shapes {show(self.fastest_paper, 's')}, planned "
+            + (
+                show(self.fastest_planned, "s")
+                if self.searched_fastest_planned
+                else "not searched (--quick)"
+            ),
         ]
 
 
@@ -149,7 +156,13 @@ def square_limits(
             slow, fast, tolerance[1],
         )  # fmt: skip
     return SquareLimits(
-        heaviest_paper, heaviest_planned, fastest_paper, fastest_planned, t_e, rotor_margin
+        heaviest_paper,
+        heaviest_planned,
+        fastest_paper,
+        fastest_planned,
+        t_e,
+        rotor_margin,
+        planned_fastest,
     )
 
 

@@ -231,7 +231,7 @@ def figure_path(result, robot=None, magnification: float | None = None):
         draw_chain(ax, robot, result.q[i], alpha=0.6, label=label)
     ax.set_title("effector path and the robot, y–z plane (cf. paper Fig. 7)", fontsize=10)
     zoom.set_title(f"the tool's path (largest y or z error {1e3 * peak:.2f} mm)", fontsize=10)
-    zoom.set_aspect("equal")
+    zoom.set_aspect("equal", adjustable="datalim")  # the box keeps its room: titles inside
     zoom.margins(0.08)
     zoom.set_xlabel("y (m)")
     for axis in (ax, zoom):
