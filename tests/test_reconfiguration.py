@@ -113,3 +113,29 @@ def test_the_flip_refuses_bad_input(robot):
         flip_trajectory(robot, duration=-1.0)
     with pytest.raises(flypar.InputError, match="tool below the drones"):
         flip_trajectory(robot, q_p=np.array([0.0, 1.5, -1.0, 4.0]))
+
+
+def test_the_swing_flip_is_within_the_drones_limits_open_loop(robot):
+    """The V swung through the crossing while the drones sink: its open-loop inverse with
+    the exact rolls (1 ms) keeps the rotors within 0–12 N, its rolls exist, and its joint
+    forces tend to 3.52 N at the crossing (at most 14.2 N)."""
+    from flypar.control.rolls import roll_reversals
+    from flypar.planning.crossing import search_swing_flip, swing_flip, swing_violation
+    from flypar.planning.inverse import DemandEvaluator
+
+    flip = swing_flip(robot)
+    (crossing,) = crossings(robot, flip)
+    assert abs(crossing.condition.force) < 1e-9 and swing_violation(robot, flip) == 0.0
+    demand = DemandEvaluator(robot)(flip, t=np.arange(flip.start, flip.end, 1e-3) + 3.7e-4)
+    forces = demand.rotor_forces
+    assert 0.0 <= forces.min() and forces.max() <= 12.0  # 0.006–11.87 N
+    assert demand.rolls.converged and np.degrees(np.abs(demand.rolls.roll).max()) < 30.0
+    assert max(turn.ratio for turn in roll_reversals(robot, demand.rolls)) < 0.9  # 0.84
+    assert demand.drone_distance.min() > 0.9
+    near = [_joint_forces(robot, flip, crossing.time + e) for e in (1e-4, 1e-5)]
+    assert near[0] == pytest.approx(near[1], rel=0.01) and near[1] == pytest.approx(3.52, abs=0.01)
+    ends = flip.evaluate(np.array([flip.start, flip.end]))
+    np.testing.assert_allclose(ends[1], 0.0, atol=1e-12)  # from rest to rest
+    np.testing.assert_allclose(ends[0][1, 2:], mirrored(ends[0][0])[2:])
+    _, violation = search_swing_flip(robot, max_evaluations=5)  # the search keeps it
+    assert violation == 0.0

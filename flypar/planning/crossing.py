@@ -8,22 +8,29 @@ There the condition of :mod:`flypar.robot.singularity`, ``uᵀ (M_p q̈_p + c_p)
 hold exactly, or the joint forces of eq. (7) grow like ``1 / |t − t_c|``.
 
 For a flip with the bar horizontal at the crossing the condition asks the tool to fall
-freely there (``z̈ = −g`` when φ̈ = q̈21 = 0, docs/reconfiguration.md). :func:`flip_trajectory`
-moves the chain's shape along the degree-9 profile, so that the links align mid-edge with
-the bar horizontal, and lifts the tool with a bump centred on that instant whose height
-Pinocchio's M_p, c_p and J_p there fix.
+freely there (``z̈ = −g`` when φ̈ = q̈21 = 0, docs/reconfiguration.md). Two flips keep it:
+
+* :func:`flip_trajectory` moves the chain's shape along the degree-9 profile, so that the
+  links align mid-edge, and lifts the tool there: bounded joint forces, but the drones
+  fall freely with the tool at the crossing, beyond their rotors;
+* :func:`swing_flip` swings the V through the crossing while the drones sink, with
+  shapes searched (:func:`search_swing_flip`) so that the drones can fly it: its open-loop
+  inverse keeps the rotors within 0–12 N and the rolls exist.
+
+In both the drones' height (or the tool's) gets a bump centred on the crossing whose
+height Pinocchio's M_p, c_p and J_p there fix: the condition is affine in it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..control.trajectory import SQUARE_START, Trajectory
+from ..control.trajectory import SQUARE_START, Trajectory, smooth_step
 from ..control.trajectory_template import evaluate_checked
-from ..errors import InputError
+from ..errors import FlyparError, InputError
 from ..robot.model import default_configuration
 from ..robot.robot import Robot, load_robot
 from ..robot.singularity import CrossingCondition, crossing_condition
@@ -173,15 +180,182 @@ def flip_trajectory(
     return build(lift)
 
 
+@dataclass(frozen=True)
+class SwingParams:
+    """The shape of a :class:`SwingFlip` (lengths in m, angles in rad, times in s)."""
+
+    duration: float = 1.8934
+    """The flip's length."""
+    descent: float = -1.5774
+    """How far the drones' height changes over the flip (degree-9 profile)."""
+    swing: tuple[float, float, float] = (0.18437, -0.21999, -0.41155)
+    """Bumps on φ: β_1 and β_2 over the flip, and β_1 over ``swing_width``, all centred."""
+    swing_width: float = 1.7411
+    lift_width: float = 1.8934
+    """The width of the drones' height bump the crossing condition fixes."""
+
+
+#: The swing flip :func:`search_swing_flip` found from the start pose: open loop its rotor
+#: forces stay within 0–12 N, every roll reversal below 0.9, every roll within 27°.
+SWING_FLIP = SwingParams()
+
+
+@dataclass(frozen=True)
+class SwingFlip:
+    """A symmetric V swung from ``q_p`` (φ = (π − q21)/2) to its mirror (φ → −φ) in
+    ``params.duration`` from ``start``, the drones' joints at a common height
+    ``h(t) = h_0 + descent s(τ) + lift β_1`` and ``z = h − l sin φ``, ``q21 = π − 2φ``."""
+
+    q_p: np.ndarray
+    params: SwingParams
+    link_length: float
+    start: float = SQUARE_START
+    lift: float = 0.0
+
+    @property
+    def end(self) -> float:
+        return self.start + self.params.duration
+
+    @property
+    def moves(self) -> bool:
+        return True
+
+    @property
+    def crossing_time(self) -> float:
+        """When the links align (s): φ = 0."""
+        return float(crossing_times(self)[0])
+
+    def __call__(self, t: float):
+        position, rate, acceleration = self.evaluate([t])
+        return position[0], rate[0], acceleration[0]
+
+    def evaluate(self, t):
+        """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p, l = self.params, self.link_length
+        T = p.duration
+        s, ds, dds = smooth_step(np.clip((t - self.start) / T, 0.0, 1.0))
+        phi0 = float(self.q_p[2])
+        phi = np.array([phi0 - 2.0 * phi0 * s, -2.0 * phi0 * ds / T, -2.0 * phi0 * dds / T**2])
+        h0 = float(self.q_p[1]) + l * math.sin(phi0)
+        h = np.array([h0 + p.descent * s, p.descent * ds / T, p.descent * dds / T**2])
+        middle = self.start + 0.5 * T
+        for k, (amplitude, width) in enumerate(zip(p.swing, (T, T, p.swing_width), strict=True)):
+            phi += amplitude * _centred_bump(1 if k == 1 else 0, t, middle, min(width, T))
+        h += self.lift * _centred_bump(0, t, middle, min(p.lift_width, T))
+        out = np.zeros((3, len(t), 4))
+        out[0, :, 0] = self.q_p[0]
+        out[:, :, 2] = phi
+        out[0, :, 3], out[1:, :, 3] = math.pi - 2.0 * phi[0], -2.0 * phi[1:]
+        c, si = np.cos(phi[0]), np.sin(phi[0])
+        out[0, :, 1] = h[0] - l * si
+        out[1, :, 1] = h[1] - l * c * phi[1]
+        out[2, :, 1] = h[2] - l * (c * phi[2] - si * phi[1] ** 2)
+        return out[0], out[1], out[2]
+
+
+def _centred_bump(which: int, t: np.ndarray, middle: float, width: float) -> np.ndarray:
+    """(3, N): BUMPS[which] over ``width`` (s) centred on ``middle``, and its two time
+    derivatives; zero outside."""
+    u = (t - middle) / width + 0.5
+    inside = (u > 0.0) & (u < 1.0)
+    b = BUMPS[which]
+    return np.array([b(u), b.deriv(1)(u) / width, b.deriv(2)(u) / width**2]) * inside
+
+
+def swing_flip(
+    robot: Robot | None = None,
+    params: SwingParams = SWING_FLIP,
+    q_p: np.ndarray | None = None,
+    start: float = SQUARE_START,
+) -> SwingFlip:
+    """The :class:`SwingFlip` of ``params`` from ``q_p`` (default: the start pose, a
+    symmetric V), its drones' height bump solved so that the crossing condition holds."""
+    robot = load_robot() if robot is None else robot
+    q_p = default_configuration()[[1, 2, 5, 6]] if q_p is None else as_vector(q_p, 4, "q_p")
+    if abs(q_p[2] - 0.5 * (math.pi - q_p[3])) > 1e-9 or not (0.0 < q_p[3] < math.pi):
+        raise InputError(
+            f"a swing flip starts from a symmetric V with the tool below the drones, "
+            f"φ = (π − q21)/2, 0 < q21 < π; got φ = {q_p[2]:.4g}, q21 = {q_p[3]:.4g} rad"
+        )
+    if not (0.0 < params.duration and 0.0 < params.swing_width and 0.0 < params.lift_width):
+        raise InputError(f"a swing flip's duration and widths must be positive, got {params}")
+    flip = SwingFlip(q_p, params, robot.params.link_length, start)
+    times = crossing_times(flip)
+    if len(times) != 1:
+        raise InputError(f"the swing of {params} crosses the singularity {len(times)} times")
+    residual = [_residual_at(robot, replace(flip, lift=lift), times[0]) for lift in (0.0, 1.0)]
+    return replace(flip, lift=-residual[0] / (residual[1] - residual[0]))
+
+
+def swing_violation(robot: Robot, flip: SwingFlip, dt: float = 4e-3) -> float:
+    """How far (≥ 0, 0 when it flies) ``flip``'s open-loop inverse (exact rolls) is from the
+    drones' limits: rotor forces beyond [0, 12] N (per 5 N), the smooth reversal condition of
+    :mod:`.planner` above 0.88, rolls beyond 45° (per 45°), drones closer than 0.6 m (per
+    0.1 m)."""
+    from .inverse import DemandEvaluator
+
+    t = np.arange(flip.start, flip.end, dt) + 0.37 * dt  # off the crossing's own instant
+    d = DemandEvaluator(robot)(flip, t=t)
+    f, r = d.rotor_forces, d.rolls
+    inertia = robot.params.drone_mass * np.array(robot.params.offsets)
+    rate = np.gradient(r.alpha, r.dt, axis=0)
+    ratio = (8.0 * inertia * np.gradient(rate, r.dt, axis=0) / r.force - rate**2).max()
+    p = robot.params
+    excess = max(f.max() - p.rotor_force_max, p.rotor_force_min - f.min(), 0.0)
+    tilt = max(math.degrees(float(np.abs(r.roll).max())) - 45.0, 0.0)
+    return (
+        excess / 5.0
+        + max(ratio - 0.88, 0.0)
+        + tilt / 45.0
+        + 10.0 * max(0.6 - float(d.drone_distance.min()), 0.0)
+    )
+
+
+def search_swing_flip(
+    robot: Robot | None = None, start: SwingParams = SWING_FLIP, max_evaluations: int = 1500
+) -> tuple[SwingFlip, float]:
+    """Nelder–Mead on a :class:`SwingParams` from ``start`` against
+    :func:`swing_violation`; returns the best flip and its violation (0: it flies)."""
+    from scipy import optimize
+
+    robot = load_robot() if robot is None else robot
+
+    def flip_of(x: np.ndarray) -> SwingFlip:
+        T = max(float(x[0]), 0.5)
+        params = SwingParams(T, float(x[1]), tuple(map(float, x[2:5])), max(x[5], 0.05),
+                             max(x[6], 0.05))  # fmt: skip
+        return swing_flip(robot, params)
+
+    def cost(x: np.ndarray) -> float:
+        try:
+            return swing_violation(robot, flip_of(x))
+        except FlyparError:
+            return 1e3
+
+    x0 = np.array([start.duration, start.descent, *start.swing, start.swing_width,
+                   start.lift_width])  # fmt: skip
+    best = optimize.minimize(cost, x0, method="Nelder-Mead",
+                             options={"maxfev": max_evaluations, "fatol": 1e-7})  # fmt: skip
+    return flip_of(best.x), float(best.fun)
+
+
 def _residual_at(robot: Robot, trajectory: Trajectory, time: float) -> float:
     q_p, qd_p, qdd_p = (a[0] for a in trajectory.evaluate(np.array([time])))
+    q_p[3] = math.pi * round(q_p[3] / math.pi)  # exactly aligned
     return crossing_condition(robot, q_p, qd_p, qdd_p).force
 
 
 __all__ = [
     "CROSSING_PERIOD",
+    "SWING_FLIP",
     "Crossing",
     "FlipTrajectory",
+    "SwingFlip",
+    "SwingParams",
+    "search_swing_flip",
+    "swing_flip",
+    "swing_violation",
     "crossing_times",
     "crossings",
     "flip_trajectory",
