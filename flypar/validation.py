@@ -27,6 +27,22 @@ def check_positive(name: str, value: object) -> float:
     return value
 
 
+#: The largest angle (rad) a trajectory's φ or q21 may take: unwrapped, q21 in (π, 2π) is
+#: the other assembly mode; beyond, a value in degrees by mistake.
+ANGLE_LIMIT = 2.0 * math.pi
+
+
+def degrees_mistake(angle: float) -> str | None:
+    """Why ``angle`` (rad) looks like degrees by mistake (it lies outside ±:data:`ANGLE_LIMIT`),
+    in words with the radians it would be; None when it does not."""
+    if abs(angle) <= ANGLE_LIMIT:
+        return None
+    return (
+        f"outside [−2π, 2π]: angles are in radians (did you mean "
+        f"{math.radians(angle):.4g} rad = {angle:g}°?)"
+    )
+
+
 def as_vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
     """Return ``value`` as a float array of shape ``(size,)``, or raise :class:`InputError`.
 

@@ -15,11 +15,6 @@ from flypar.robot.singularity import crossing_condition
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return flypar.load_robot()
-
-
-@pytest.fixture(scope="module")
 def flip(robot):
     return flip_trajectory(robot)
 

@@ -273,6 +273,17 @@ def _reversals(robot: Robot, t, dt, alpha, force) -> list[RollReversal]:
     return sorted(turns, key=lambda turn: turn.time)
 
 
+def smooth_reversal_ratio(robot: Robot, profile: RollProfile, turn_rate: float) -> np.ndarray:
+    """(N, 2) ``8 m_d d_i α̈_i / |F_i| − (α̇_i / turn_rate)²`` at every sample of ``profile``:
+    a turn's reversal ratio where α̇ = 0, far below it away from any turn, and smooth in the
+    reference where the turns' ratios jump (a turn appearing): what a planner can hold
+    below the limit with gradients."""
+    inertia = robot.params.drone_mass * np.array(robot.params.offsets)
+    rate = np.gradient(profile.alpha, profile.dt, axis=0)
+    ratio = 8.0 * inertia * np.gradient(rate, profile.dt, axis=0) / profile.force
+    return ratio - (rate / turn_rate) ** 2
+
+
 def worst_reversal(turns: list[RollReversal]) -> RollReversal | None:
     """The reversal of ``turns`` with the largest ratio (None: there is none)."""
     return max(turns, key=lambda turn: turn.ratio) if turns else None
@@ -321,5 +332,6 @@ __all__ = [
     "roll_reversals",
     "roll_table",
     "slowest_needed",
+    "smooth_reversal_ratio",
     "worst_reversal",
 ]

@@ -28,19 +28,18 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..control.rolls import smooth_reversal_ratio
 from ..control.trajectory import SQUARE_START, Trajectory, smooth_step
-from ..control.trajectory_template import evaluate_checked
+from ..control.trajectory_template import evaluate_checked, moves
 from ..errors import FlyparError, InputError
 from ..robot.model import default_configuration
 from ..robot.robot import Robot, load_robot
 from ..robot.singularity import CrossingCondition, crossing_condition
 from ..validation import as_vector
-from .trajectory import BUMPS
+from .trajectory import BUMP_DERIVATIVES
 
 #: Sampling period (s) of the search for crossings.
 CROSSING_PERIOD = 0.01
-_LIFT = BUMPS[0]
-_LIFT_DERIVATIVES = (_LIFT, _LIFT.deriv(1), _LIFT.deriv(2))
 
 
 @dataclass(frozen=True)
@@ -54,7 +53,7 @@ class Crossing:
 def crossing_times(trajectory, period: float = CROSSING_PERIOD) -> list[float]:
     """The times (s) at which ``trajectory``'s q21 crosses a multiple of π (sin q21 changes
     sign), found on a grid of ``period`` and refined by bisection to 1e-10 s."""
-    if not getattr(trajectory, "moves", True):
+    if not moves(trajectory):
         return []
     t = np.arange(trajectory.start, trajectory.end + 0.5 * period, period)
 
@@ -81,13 +80,8 @@ def crossing_times(trajectory, period: float = CROSSING_PERIOD) -> list[float]:
 def crossings(robot: Robot, trajectory, period: float = CROSSING_PERIOD) -> list[Crossing]:
     """Every :class:`Crossing` of ``trajectory``, in time order, with its condition
     computed from Pinocchio's terms at the crossing."""
-    out = []
-    for time in crossing_times(trajectory, period):
-        q_p, qd_p, qdd_p = (a[0] for a in trajectory.evaluate(np.array([time])))
-        q_p = q_p.copy()
-        q_p[3] = math.pi * round(q_p[3] / math.pi)  # exactly aligned
-        out.append(Crossing(time, crossing_condition(robot, q_p, qd_p, qdd_p)))
-    return out
+    times = crossing_times(trajectory, period)
+    return [Crossing(time, _condition_at(robot, trajectory, time)) for time in times]
 
 
 @dataclass(frozen=True)
@@ -120,16 +114,11 @@ class FlipTrajectory(Trajectory):
             return position, rate, acceleration
         t = np.atleast_1d(np.asarray(t, dtype=float))
         middles = self.waypoint_times[:-1] + 0.5 * self.durations
-        T = self.lift_time
-        for k, middle in enumerate(middles):
-            tau = (t - middle) / T + 0.5
-            inside = (tau > 0.0) & (tau < 1.0)
-            if not inside.any():
-                continue
-            b, db, ddb = (d(tau[inside]) for d in _LIFT_DERIVATIVES)
-            position[inside, 1] += self.lifts[k] * b
-            rate[inside, 1] += self.lifts[k] * db / T
-            acceleration[inside, 1] += self.lifts[k] * ddb / T**2
+        for lift, middle in zip(self.lifts, middles, strict=True):
+            b = lift * _centred_bump(0, t, middle, self.lift_time)
+            position[:, 1] += b[0]
+            rate[:, 1] += b[1]
+            acceleration[:, 1] += b[2]
         return position, rate, acceleration
 
 
@@ -174,10 +163,7 @@ def flip_trajectory(
     def build(lift: float) -> FlipTrajectory:
         return FlipTrajectory(waypoints, np.array([duration]), start, np.array([lift]), lift_time)
 
-    middle = start + 0.5 * duration
-    residual = [_residual_at(robot, build(lift), middle) for lift in (0.0, 1.0)]
-    lift = -residual[0] / (residual[1] - residual[0])
-    return build(lift)
+    return build(_solve_lift(robot, build, start + 0.5 * duration))
 
 
 @dataclass(frozen=True)
@@ -259,8 +245,8 @@ def _centred_bump(which: int, t: np.ndarray, middle: float, width: float) -> np.
     derivatives; zero outside."""
     u = (t - middle) / width + 0.5
     inside = (u > 0.0) & (u < 1.0)
-    b = BUMPS[which]
-    return np.array([b(u), b.deriv(1)(u) / width, b.deriv(2)(u) / width**2]) * inside
+    b, db, ddb = BUMP_DERIVATIVES[which]
+    return np.array([b(u), db(u) / width, ddb(u) / width**2]) * inside
 
 
 def swing_flip(
@@ -284,23 +270,21 @@ def swing_flip(
     times = crossing_times(flip)
     if len(times) != 1:
         raise InputError(f"the swing of {params} crosses the singularity {len(times)} times")
-    residual = [_residual_at(robot, replace(flip, lift=lift), times[0]) for lift in (0.0, 1.0)]
-    return replace(flip, lift=-residual[0] / (residual[1] - residual[0]))
+    return replace(flip, lift=_solve_lift(robot, lambda lift: replace(flip, lift=lift), times[0]))
 
 
-def swing_violation(robot: Robot, flip: SwingFlip, dt: float = 4e-3) -> float:
+def swing_violation(robot: Robot, flip: SwingFlip, dt: float = 4e-3, evaluator=None) -> float:
     """How far (≥ 0, 0 when it flies) ``flip``'s open-loop inverse (exact rolls) is from the
     drones' limits: rotor forces beyond [0, 12] N (per 5 N), the smooth reversal condition of
     :mod:`.planner` above 0.88, rolls beyond 45° (per 45°), drones closer than 0.6 m (per
-    0.1 m)."""
+    0.1 m). ``evaluator``: a :class:`~.inverse.DemandEvaluator` of ``robot`` to reuse."""
     from .inverse import DemandEvaluator
 
     t = np.arange(flip.start, flip.end, dt) + 0.37 * dt  # off the crossing's own instant
-    d = DemandEvaluator(robot)(flip, t=t)
+    evaluator = DemandEvaluator(robot) if evaluator is None else evaluator
+    d = evaluator(flip, t=t)
     f, r = d.rotor_forces, d.rolls
-    inertia = robot.params.drone_mass * np.array(robot.params.offsets)
-    rate = np.gradient(r.alpha, r.dt, axis=0)
-    ratio = (8.0 * inertia * np.gradient(rate, r.dt, axis=0) / r.force - rate**2).max()
+    ratio = smooth_reversal_ratio(robot, r, 1.0).max()
     p = robot.params
     excess = max(f.max() - p.rotor_force_max, p.rotor_force_min - f.min(), 0.0)
     tilt = max(math.degrees(float(np.abs(r.roll).max())) - 45.0, 0.0)
@@ -319,7 +303,10 @@ def search_swing_flip(
     :func:`swing_violation`; returns the best flip and its violation (0: it flies)."""
     from scipy import optimize
 
+    from .inverse import DemandEvaluator
+
     robot = load_robot() if robot is None else robot
+    evaluator = DemandEvaluator(robot)  # one for every evaluation
 
     def flip_of(x: np.ndarray) -> SwingFlip:
         T = max(float(x[0]), 0.5)
@@ -329,7 +316,7 @@ def search_swing_flip(
 
     def cost(x: np.ndarray) -> float:
         try:
-            return swing_violation(robot, flip_of(x))
+            return swing_violation(robot, flip_of(x), evaluator=evaluator)
         except FlyparError:
             return 1e3
 
@@ -340,10 +327,19 @@ def search_swing_flip(
     return flip_of(best.x), float(best.fun)
 
 
-def _residual_at(robot: Robot, trajectory: Trajectory, time: float) -> float:
+def _condition_at(robot: Robot, trajectory, time: float) -> CrossingCondition:
+    """The crossing condition of ``trajectory`` at its crossing ``time`` (s), q21 taken at
+    the multiple of π it crosses (the links exactly aligned)."""
     q_p, qd_p, qdd_p = (a[0] for a in trajectory.evaluate(np.array([time])))
-    q_p[3] = math.pi * round(q_p[3] / math.pi)  # exactly aligned
-    return crossing_condition(robot, q_p, qd_p, qdd_p).force
+    q_p[3] = math.pi * round(q_p[3] / math.pi)
+    return crossing_condition(robot, q_p, qd_p, qdd_p)
+
+
+def _solve_lift(robot: Robot, build, time: float) -> float:
+    """The lift for which ``build(lift)``'s crossing condition holds at ``time`` (s): the
+    residual is affine in it, so two evaluations of Pinocchio's terms fix it."""
+    r0, r1 = (_condition_at(robot, build(lift), time).force for lift in (0.0, 1.0))
+    return -r0 / (r1 - r0)
 
 
 __all__ = [

@@ -33,12 +33,19 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize
 
-from ..control.rolls import reversals_of, roll_reversals, slowest_needed, worst_reversal
+from ..control.rolls import (
+    reversals_of,
+    roll_reversals,
+    slowest_needed,
+    smooth_reversal_ratio,
+    worst_reversal,
+)
 from ..control.trajectory import SQUARE_START, Trajectory, square
 from ..errors import InputError, ParameterError, TrajectoryError
 from ..robot.kinematics import SINGULARITY_THRESHOLD
 from ..robot.model import default_configuration
 from ..robot.robot import Robot, load_robot
+from ..validation import degrees_mistake
 from ..world.contact import Wall
 from .inverse import PLAN_PERIOD, Demand, DemandEvaluator
 from .trajectory import ShapedTrajectory
@@ -223,12 +230,8 @@ class _Problem:
         instead, less ``(α̇_i / TURN_RATE)²``: at a turn (α̇ = 0) that is the turn's ratio,
         a sample away from any turn is left free, and a turn appearing moves it smoothly.
         """
-        r = d.rolls
-        inertia = self.robot.params.drone_mass * np.array(self.robot.params.offsets)
-        rate = np.gradient(r.alpha, r.dt, axis=0)
-        ratio = 8.0 * inertia * np.gradient(rate, r.dt, axis=0) / r.force
         limit = 1.0 - self.limits.reversal_margin - TURN_SLACK
-        return limit - ratio + (rate / TURN_RATE) ** 2
+        return limit - smooth_reversal_ratio(self.robot, d.rolls, TURN_RATE)
 
     def _wall_clearance(self, d: Demand) -> np.ndarray:
         """The signed distance (m) of the tool and the drones' discs from each wall, less
@@ -472,11 +475,9 @@ def _check_shapes(w: np.ndarray) -> None:
     tool-below mode the planner searches (0 < q21 < π, out of the singular band)."""
     for k, (phi, q21) in enumerate(w[:, 2:]):
         for name, angle in (("φ", phi), ("q21", q21)):
-            if abs(angle) > 2.0 * math.pi:
-                raise InputError(
-                    f"waypoint {k} has {name} = {angle:g} rad: angles are in radians (did you "
-                    f"mean {math.radians(angle):.4g} rad = {angle:g}°?)"
-                )
+            mistake = degrees_mistake(angle)
+            if mistake is not None:
+                raise InputError(f"waypoint {k} has {name} = {angle:g} rad, {mistake}")
         if not (math.sin(q21) > SINGULARITY_THRESHOLD and 0.0 < q21 < math.pi):
             raise InputError(
                 f"waypoint {k} has q21 = {q21:.4g} rad: the planner searches shapes with the tool "

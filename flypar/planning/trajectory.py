@@ -30,7 +30,8 @@ _BASE = _T**5 * (1.0 - _T) ** 5
 #: The two bumps β_1, β_2 of an edge (on τ ∈ [0, 1]), each with its peak |β| = 1.
 BUMPS = (1024.0 * _BASE, _BASE * (1.0 - 2.0 * _T))
 BUMPS = (BUMPS[0], BUMPS[1] / np.abs(BUMPS[1](np.linspace(0.0, 1.0, 2001))).max())
-_DERIVATIVES = tuple((b, b.deriv(1), b.deriv(2)) for b in BUMPS)
+#: Each bump with its first two derivatives (on τ).
+BUMP_DERIVATIVES = tuple((b, b.deriv(1), b.deriv(2)) for b in BUMPS)
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ class ShapedTrajectory(Trajectory):
         T = self.durations[k]
         tau = np.clip((t - times[k]) / T, 0.0, 1.0)
         inside = ((t > self.start) & (t < self.end))[:, None]
-        for j, (b, db, ddb) in enumerate(_DERIVATIVES):
+        for j, (b, db, ddb) in enumerate(BUMP_DERIVATIVES):
             c = self.bumps[k, j] * inside  # (N, 2): on φ and q21
             position[:, 2:] += c * b(tau)[:, None]
             rate[:, 2:] += c * (db(tau) / T)[:, None]
@@ -71,4 +72,4 @@ class ShapedTrajectory(Trajectory):
         return position, rate, acceleration
 
 
-__all__ = ["BUMPS", "ShapedTrajectory"]
+__all__ = ["BUMPS", "BUMP_DERIVATIVES", "ShapedTrajectory"]

@@ -28,6 +28,7 @@ from ..errors import InputError, ParameterError, TrajectoryError
 from ..robot.kinematics import SINGULARITY_THRESHOLD
 from ..robot.model import Q_P
 from ..robot.robot import Robot
+from ..validation import degrees_mistake
 
 #: Sampling period of the pre-run trajectory check (s).
 CHECK_PERIOD = 0.01
@@ -124,10 +125,10 @@ def check_trajectory(
     for k, point in enumerate(points):
         for index in (2, 3):
             angle = float(point[index])
-            if abs(angle) > 2.0 * math.pi:
+            mistake = degrees_mistake(angle)
+            if mistake is not None:
                 raise TrajectoryError(
-                    f"{what} {k} has {_NAMES[index]} = {angle:g} rad, outside [−2π, 2π]: angles "
-                    f"are in radians (did you mean {math.radians(angle):.4g} rad = {angle:g}°?)",
+                    f"{what} {k} has {_NAMES[index]} = {angle:g} rad, {mistake}",
                     float(when[k]),
                     angle,
                 )
