@@ -45,6 +45,7 @@ from .robot.model import COORDINATES, Q_P, default_configuration
 from .robot.params import RobotParams
 from .robot.robot import Robot, load_robot
 from .sim import (
+    Flip,
     Follow,
     Push,
     Result,
@@ -68,6 +69,7 @@ from .world.sensors import SensorSettings
 __version__ = "0.3.0"
 
 __all__ = [
+    "Flip",
     "Follow",
     "Push",
     "Run",

@@ -722,9 +722,12 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
         "1e-3, at most 0.1; 0 = ideal sensors, no encoder quantisation)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
-    default = {"stabilise": "6", "square": "3 + 4 te + 1", "push": "until 1 s after the back-off"}[
-        scenario
-    ]
+    default = {
+        "stabilise": "6",
+        "square": "3 + 4 te + 1",
+        "push": "until 1 s after the back-off",
+        "flip": "until 2 s after the return",
+    }[scenario]
     parser.add_argument(
         "--duration",
         type=_positive,
@@ -1014,6 +1017,15 @@ def _add_run_commands(command) -> None:
     )
     _add_run_flags(p, "push")
     _add_push_flags(p)
+    _add_run_flags(
+        command(
+            "flip",
+            _cmd_run,
+            "swing the chain through the Type-2 singularity to the tool above the drones, "
+            "hold, and back (docs/reconfiguration.md)",
+        ),
+        "flip",
+    )
 
 
 def _add_plan_flag(parser: argparse.ArgumentParser) -> None:

@@ -236,6 +236,7 @@ class CompiledController:
         contact: ContactReference | None = None,
         tool_force: ArrayLike | None = None,
         rolls: ArrayLike | None = None,
+        crossing: ArrayLike | None = None,
     ) -> ControlOutput:
         """One tick, as :meth:`CascadeController.step <flypar.control.CascadeController.step>`."""
         reference = None if contact is None else _contact(contact, self._module)
@@ -250,6 +251,7 @@ class CompiledController:
                 reference,
                 tool_force,
                 rolls,
+                crossing,
             )
         except OverflowError as exc:  # a state the cascade cannot invert: never a silent NaN
             raise SingularityError(f"{exc} (reset() it before its next tick)") from None
@@ -264,6 +266,7 @@ class CompiledController:
                 reference,
                 None if tool_force is None else _vector(tool_force, 3, "tool_force"),
                 None if rolls is None else _vector(rolls, 6, "rolls"),
+                None if crossing is None else _vector(crossing, 5, "crossing"),
             )
         return _control_output(values, reference is not None)
 

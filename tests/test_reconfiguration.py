@@ -91,11 +91,16 @@ def test_a_crossing_that_breaks_the_condition_is_refused_before_the_run(plain):
     assert "accelerate at -9.81 m/s² across the bar" in message and "gives 0.00" in message
 
 
-def test_a_planned_crossing_passes_its_condition_and_stops_at_the_band(flip):
-    """Unwrapped angles: the flip's q21 = 300° is the other mode, not a unit mistake. The
-    cascade does not fly through the band: the run is still refused, saying why."""
-    with pytest.raises(flypar.TrajectoryError, match="satisfies the crossing condition"):
+def test_a_planned_crossing_passes_the_band_and_an_unplanned_entry_does_not(flip):
+    """Unwrapped angles: the flip's q21 = 300° is the other mode, not a unit mistake. Its
+    crossing keeps the condition, so the band is no stop there; the lift flip is refused
+    further on, by the drones' rolls (they fall freely with the tool at the crossing). A
+    reference that enters the band without crossing it is refused as before."""
+    with pytest.raises(flypar.TrajectoryError, match="the drones' rolls cannot produce"):
         flypar.simulate("stabilise", trajectory=flip, duration=8.0)
+    into = flypar.Trajectory(np.array([flip.waypoints[0], [0.0, 1.5, 0.03, math.pi - 0.03]]), [3.0])
+    with pytest.raises(flypar.TrajectoryError, match="singular band.*does not cross it there"):
+        flypar.simulate("stabilise", trajectory=into, duration=4.0)
     degrees = flypar.Trajectory(np.array([flip.waypoints[0], [0.0, 1.5, 60.0, 60.0]]), [2.0])
     with pytest.raises(flypar.TrajectoryError, match=r"outside \[−2π, 2π\].*did you mean"):
         flypar.simulate("stabilise", trajectory=degrees, duration=3.0)
@@ -134,3 +139,82 @@ def test_the_swing_flip_is_within_the_drones_limits_open_loop(robot):
     np.testing.assert_allclose(ends[0][1, 2:], mirrored(ends[0][0])[2:])
     _, violation = search_swing_flip(robot, max_evaluations=5)  # the search keeps it
     assert violation == 0.0
+
+
+# -- the chain loop through a crossing -----------------------------------------------------
+@pytest.fixture(scope="module")
+def swing(robot):
+    from flypar.planning.crossing import swing_flip
+
+    return swing_flip(robot)
+
+
+def test_the_plan_joint_forces_are_their_limit_at_the_crossing(robot, swing):
+    """At the crossing instant eq. (7) is 0/0: the sample is the mean of its two sides, and
+    the forces run through it continuously (the condition holds)."""
+    from flypar.robot.singularity import plan_joint_forces
+
+    t_c = swing.crossing_time
+    at, before, after = plan_joint_forces(robot, swing, [t_c, t_c - 1e-3, t_c + 1e-3])
+    assert np.all(np.isfinite(at))
+    np.testing.assert_allclose(at, 0.5 * (before + after), atol=2e-3)
+    assert np.linalg.norm(at) == pytest.approx(3.52, abs=0.01)
+
+
+def test_the_damped_inversion_is_eq_7_off_the_band_and_the_plan_along_u(robot, rng):
+    """Where J_p is well conditioned (λ² ≪ σ²) the damped solve is eq. (22); with the links
+    exactly aligned the drones' forces along the null direction are the plan's, and the
+    rest still answers the feedback."""
+    from flypar.control.crossing import damped_chain_forces
+    from flypar.robot.dynamics import tick_terms
+
+    m_d = robot.params.drone_mass
+    q9 = flypar.default_configuration()
+    v9 = rng.uniform(-0.5, 0.5, 9)
+    terms = tick_terms(robot, q9, v9)
+    asked, plan = rng.normal(size=4), rng.normal(size=4)
+    exact = terms.M_t @ asked + terms.c_t
+    damped = damped_chain_forces(terms, asked, np.r_[1e-14, plan], None, m_d)
+    np.testing.assert_allclose(damped, exact, rtol=1e-9, atol=1e-9)
+    q9[5], q9[6] = 0.0, math.pi  # the bar horizontal: J_p singular
+    terms = tick_terms(robot, q9, v9)
+    U, sigma, _ = np.linalg.svd(terms.J_p)
+    assert sigma[-1] < 1e-12
+    f_u = damped_chain_forces(terms, asked, np.r_[0.05**2, plan], None, m_d)
+    f_p = f_u - m_d * (terms.J_p @ asked + terms.drift)
+    assert np.all(np.isfinite(f_u)) and np.abs(f_u).max() < 100.0
+    assert U[:, -1] @ f_p == pytest.approx(U[:, -1] @ plan, abs=1e-9)
+    other = damped_chain_forces(terms, asked + np.r_[0.0, 1.0, 0.0, 0.0], np.r_[0.05**2, plan],
+                                None, m_d)  # fmt: skip
+    assert np.abs(other - f_u).max() > 0.5  # the tool's z is still fed back
+
+
+def test_one_tick_through_a_crossing_equals_the_reference(robot, rng, swing):
+    """From identical inputs and history, near and at the crossing: the damped inversion and
+    the disturbance held through it, in both engines."""
+    from flypar.control.crossing import crossing_table
+    from flypar.control.rolls import python_chain_forces, roll_table
+    from flypar.engine import CompiledController
+
+    dt, n = 1e-3, int(swing.end / 1e-3)
+    settings = flypar.ControllerSettings()
+    table = crossing_table(robot, swing, n, dt, settings.crossing_band, settings.crossing_damping)
+    rolls = roll_table(robot, swing, n, dt, python_chain_forces(robot))
+    inside = np.flatnonzero(table[:, 0] > 0.0)
+    assert inside.size > 20 and table[inside[0] - 1, 0] == 0.0
+    reference = flypar.control.CascadeController(robot, settings)
+    compiled = CompiledController(robot, settings)
+    for k in range(inside[0] - 5, inside[-1] + 5):
+        q_p, qd_p, qdd_p = (a[0] for a in swing.evaluate([k * dt]))
+        q9, v9 = np.zeros(9), np.zeros(9)
+        q9[[1, 2, 5, 6]], v9[[1, 2, 5, 6]] = q_p, qd_p
+        q9[[7, 8]], v9[[7, 8]] = rolls[k, :2], rolls[k, 2:4]
+        q9 += rng.uniform(-1e-3, 1e-3, 9)
+        b = rng.normal(scale=0.1, size=9)
+        inputs = (q9, v9, q_p, qd_p, qdd_p, b)
+        extra = {"rolls": rolls[k], "crossing": table[k]}
+        a, c = reference.step(*inputs, **extra), compiled.step(*inputs, **extra)
+        for name in ("rotor_forces", "thrusts", "torques", "attitude_desired", "chain_forces"):
+            error = np.abs(getattr(c, name) - getattr(a, name)).max()
+            assert error < 1e-9 * (1.0 + np.abs(getattr(a, name)).max()), (k, name)
+        assert np.abs(a.chain_forces).max() < 60.0, k  # bounded where J_p⁻ᵀ is not

@@ -52,13 +52,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..config import TomlSettings
-from ..errors import ParameterError
+from ..errors import ParameterError, SingularityError
 from ..robot.allocation import Mixer
 from ..robot.dynamics import passive_chain_terms, tick_terms, total_mass
 from ..robot.model import PHI1, PHI2, Q_A, Q_P
 from ..robot.robot import Robot
 from ..validation import as_vector, check_non_negative, check_positive
 from ..world.disturbances import RotorLag
+from .crossing import damped_chain_forces
 from .filters import FilteredDerivative
 
 
@@ -243,9 +244,21 @@ class ControllerSettings:
     """When a drone's four rotor forces do not fit the limits, shift them all by one
     amount: the drone keeps its torques (its attitude) and gives up thrust. Off: each
     rotor is clipped by the plant (the paper's). The push scenario turns it on."""
+    crossing_band: float = 0.1
+    """s_b (–): where a plan crossing the Type-2 singularity has ``|sin q21^d| < s_b``, the
+    chain loop solves eq. (7) damped about the plan's joint forces (:mod:`.crossing`)."""
+    crossing_damping: float = 0.05
+    """λ_0 (m): the damping of that solve where the links align (J_p's smallest singular
+    value is 0.18 |sin q21| m for the default robot)."""
 
     def __post_init__(self) -> None:
         check_non_negative("rotor_response_time", self.rotor_response_time)
+        check_positive("crossing_band", self.crossing_band)
+        check_positive("crossing_damping", self.crossing_damping)
+        if self.crossing_band >= 1.0:
+            raise ParameterError(
+                "crossing_band", self.crossing_band, "must lie in (0, 1): |sin q21|"
+            )
         check_positive("reference_cutoff_hz", self.reference_cutoff_hz)
         if self.attitude_feedforward not in ATTITUDE_FEEDFORWARDS:
             raise ParameterError(
@@ -333,12 +346,15 @@ class CascadeController:
         self._terms = None
         self._tool_force = None
         self._roll_rates = None  # the exact rolls' rates at this tick (attitude_feedforward)
+        self._crossing = None  # [λ², f_p^d] at this tick of a planned crossing
+        self._held_b = None  # b's chain part, held through a planned crossing
 
     def reset(self) -> None:
         """Forget the filters' history (the next tick starts them at rest)."""
         self._started = False
         self._force_integral = 0.0
         self._in_contact = False
+        self._held_b = None
         if self.rotor_lag is not None:
             self.rotor_lag.reset()
 
@@ -353,6 +369,7 @@ class CascadeController:
         contact: ContactReference | None = None,
         tool_force: ArrayLike | None = None,
         rolls: ArrayLike | None = None,
+        crossing: ArrayLike | None = None,
     ) -> ControlOutput:
         """One tick at the measured ``q9``, ``v9`` (9,) towards q_p^d and its derivatives (4,).
 
@@ -366,7 +383,10 @@ class CascadeController:
         from ``disturbance`` in force/position control. ``rolls`` (6,): the reference's
         exact rolls ``[φ_1, φ_2, φ̇_1, φ̇_2, φ̈_1, φ̈_2]`` (rad, rad/s, rad/s²;
         :meth:`RollProfile.at <flypar.control.rolls.RollProfile.at>`), used with
-        ``attitude_feedforward = "exact"``.
+        ``attitude_feedforward = "exact"``. ``crossing`` (5,): ``[λ², f_p^d]`` (m², N) of a
+        plan through the Type-2 singularity at this tick
+        (:func:`~flypar.control.crossing.crossing_table`): with λ² > 0 the chain loop
+        solves eq. (7) damped about the plan's joint forces f_p^d.
         """
         b = None if disturbance is None else as_vector(disturbance, 9, "disturbance")
         q9 = as_vector(q9, 9, "q9")
@@ -381,6 +401,17 @@ class CascadeController:
         if rolls is not None and self.settings.attitude_feedforward == "exact":
             exact = as_vector(rolls, 6, "rolls")
         self._roll_rates = None if exact is None else exact[2:4]
+        self._crossing = None
+        if crossing is not None:
+            crossing = as_vector(crossing, 5, "crossing")
+            self._crossing = crossing if crossing[0] > 0.0 else None
+        if self._crossing is None:
+            self._held_b = None
+        elif b is not None:  # through the crossing the chain loop cancels b as it entered it
+            if self._held_b is None:
+                self._held_b = b[self._q_p].copy()
+            b = b.copy()
+            b[self._q_p] = self._held_b
         if contact is None:
             self._in_contact = False
             u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b, F_inv)
@@ -431,9 +462,17 @@ class CascadeController:
         """Eq. (22), (25): f_u (4,), thrusts f (2,) and desired rolls (2,) giving the chain
         ``u_p``; ``F`` (3,) a known force (N, world) of the environment on the tool."""
         asked = u_p if b is None else u_p - b[self._q_p]  # the model's share of u_p
-        f_u = terms.M_t @ asked + terms.c_t  # eq. (22), lower line
-        if F is not None:  # eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
-            f_u = f_u - terms.solve_J_pT(np.array([F[1], F[2], 0.0, 0.0]))
+        if self._crossing is not None:  # near a planned crossing: eq. (7) damped, :mod:`.crossing`
+            f_u = damped_chain_forces(terms, asked, self._crossing, F, self._drone_mass)
+        else:
+            f_u = terms.M_t @ asked + terms.c_t  # eq. (22), lower line
+            if not np.all(np.isfinite(f_u)):
+                raise SingularityError(
+                    f"the links are aligned (|sin q21| = {abs(np.sin(q9[6])):.2e}): eq. (7) "
+                    "is inverted there only along a planned crossing (docs/reconfiguration.md)"
+                )
+            if F is not None:  # eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
+                f_u = f_u - terms.solve_J_pT(np.array([F[1], F[2], 0.0, 0.0]))
         rolls = q9[self._rolls]
         f = -np.sin(rolls) * f_u[self._fy] + np.cos(rolls) * f_u[self._fz]  # eq. (22)
         u_phi = np.arctan2(-f_u[self._fy], f_u[self._fz])  # eq. (25), corrected

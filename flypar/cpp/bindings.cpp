@@ -271,7 +271,8 @@ NB_MODULE(_kernel, m) {
           "step",
           [](Cascade& c, Input q9, Input v9, Input q_p_d, Input qd_p_d, Input qdd_p_d,
              std::optional<Input> b, const std::optional<ContactReference>& contact,
-             std::optional<Input> tool_force, std::optional<Input> rolls) {
+             std::optional<Input> tool_force, std::optional<Input> rolls,
+             std::optional<Input> crossing) {
             const Vec9 q = vector<9>(q9, "q9"), v = vector<9>(v9, "v9");
             const Vec4 p = vector<4>(q_p_d, "q_p_desired"), pd = vector<4>(qd_p_d, "qd_p_desired");
             const Vec4 pdd = vector<4>(qdd_p_d, "qdd_p_desired");
@@ -282,9 +283,11 @@ NB_MODULE(_kernel, m) {
                            : std::nullopt;
             const std::optional<Vec6> r =
                 rolls ? std::optional<Vec6>(vector<6>(*rolls, "rolls")) : std::nullopt;
+            const std::optional<Vec5> x =
+                crossing ? std::optional<Vec5>(vector<5>(*crossing, "crossing")) : std::nullopt;
             ControlOutput o;
             c.step(q, v, p, pd, pdd, b9 ? &*b9 : nullptr, contact ? &*contact : nullptr,
-                   F ? &*F : nullptr, o, r ? &*r : nullptr);
+                   F ? &*F : nullptr, o, r ? &*r : nullptr, x ? &*x : nullptr);
             // the fields of flypar.control.ControlOutput, in its order, in one array
             double* out = new double[OUTPUT_SIZE];
             Eigen::Map<Eigen::Matrix<double, OUTPUT_SIZE, 1>> m(out);
@@ -305,6 +308,7 @@ NB_MODULE(_kernel, m) {
           "q9"_a, "v9"_a, "q_p_desired"_a, "qd_p_desired"_a, "qdd_p_desired"_a,
           "disturbance"_a.none() = nb::none(), "contact"_a.none() = nb::none(),
           "tool_force"_a.none() = nb::none(), "rolls"_a.none() = nb::none(),
+          "crossing"_a.none() = nb::none(),
           "the tick's outputs in one array: rotor forces (8), thrusts (2), torques (6), q_a^d, "
           "its rate and acceleration, u_p, u_a, f_u (4 each), CoM (2), q̈9 (9), contact force (3)")
       .def("predict", &Cascade::predict)
@@ -610,6 +614,15 @@ NB_MODULE(_kernel, m) {
             h.loop->set_rolls(rolls.data());
           },
           "rolls"_a)
+      .def(
+          "set_crossing",
+          [](LoopHolder& h, Array crossing) {
+            if (crossing.size() != static_cast<size_t>(5 * (h.loop->last_tick() + 1)))
+              throw std::invalid_argument("set_crossing: one row (5) per tick");
+            h.keep.append(nb::cast(crossing));
+            h.loop->set_crossing(crossing.data());
+          },
+          "crossing"_a)
       .def("start", [](LoopHolder& h) { return h.loop->start(); })
       .def(
           "act",

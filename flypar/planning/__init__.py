@@ -3,6 +3,7 @@
 future work on payload-aware trajectories), plans on disk (:mod:`.io`), and crossings of
 the Type-2 singularity (:mod:`.crossing`)."""
 
+from .crossing import SWING_FLIP, FlipManoeuvre, SwingParams, swing_flip
 from .inverse import PLAN_PERIOD, Demand, DemandEvaluator
 from .io import load_plan, save_plan
 from .planner import OBJECTIVES, Plan, PlanLimits, fastest, plan, square_path
@@ -11,6 +12,10 @@ from .trajectory import ShapedTrajectory
 __all__ = [
     "OBJECTIVES",
     "PLAN_PERIOD",
+    "SWING_FLIP",
+    "FlipManoeuvre",
+    "SwingParams",
+    "swing_flip",
     "Demand",
     "DemandEvaluator",
     "Plan",

@@ -240,6 +240,63 @@ class SwingFlip:
         return out[0], out[1], out[2]
 
 
+@dataclass(frozen=True)
+class FlipManoeuvre:
+    """``flip`` to the other assembly mode, a hold of ``hold_time`` (s) there, and back along
+    the flip reversed in time (the crossing condition and the rolls' condition are even in
+    the velocities, so the return keeps both), then a hold at the start pose.
+
+    Its ``waypoints`` (3, 4) are the poses at rest: the start, the other mode's, the start.
+    """
+
+    flip: SwingFlip
+    hold_time: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.hold_time) and self.hold_time >= 0.0):
+            raise InputError(
+                f"hold_time must be a non-negative number of seconds, got {self.hold_time!r}"
+            )
+
+    @property
+    def start(self) -> float:
+        return self.flip.start
+
+    @property
+    def return_start(self) -> float:
+        """When the return starts (s)."""
+        return self.flip.end + self.hold_time
+
+    @property
+    def end(self) -> float:
+        return self.return_start + self.flip.params.duration
+
+    @property
+    def moves(self) -> bool:
+        return True
+
+    @property
+    def waypoint_times(self) -> np.ndarray:
+        return np.array([self.start, self.flip.end, self.end])
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        return self.evaluate(self.waypoint_times)[0]
+
+    def __call__(self, t: float):
+        position, rate, acceleration = self.evaluate([t])
+        return position[0], rate[0], acceleration[0]
+
+    def evaluate(self, t):
+        """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        back = t >= self.return_start
+        tau = np.where(back, self.flip.start + self.end - t, t)  # the return: the flip reversed
+        position, rate, acceleration = self.flip.evaluate(tau)
+        rate[back] *= -1.0
+        return position, rate, acceleration
+
+
 def _centred_bump(which: int, t: np.ndarray, middle: float, width: float) -> np.ndarray:
     """(3, N): BUMPS[which] over ``width`` (s) centred on ``middle``, and its two time
     derivatives; zero outside."""
@@ -273,11 +330,14 @@ def swing_flip(
     return replace(flip, lift=_solve_lift(robot, lambda lift: replace(flip, lift=lift), times[0]))
 
 
-def swing_violation(robot: Robot, flip: SwingFlip, dt: float = 4e-3, evaluator=None) -> float:
+def swing_violation(
+    robot: Robot, flip: SwingFlip, dt: float = 4e-3, evaluator=None, rotor_margin: float = 0.0
+) -> float:
     """How far (≥ 0, 0 when it flies) ``flip``'s open-loop inverse (exact rolls) is from the
-    drones' limits: rotor forces beyond [0, 12] N (per 5 N), the smooth reversal condition of
-    :mod:`.planner` above 0.88, rolls beyond 45° (per 45°), drones closer than 0.6 m (per
-    0.1 m). ``evaluator``: a :class:`~.inverse.DemandEvaluator` of ``robot`` to reuse."""
+    drones' limits: rotor forces beyond [0, 12] N narrowed by ``rotor_margin`` (N) on each
+    side (per 5 N), the smooth reversal condition of :mod:`.planner` above 0.88, rolls beyond
+    45° (per 45°), drones closer than 0.6 m (per 0.1 m). ``evaluator``: a
+    :class:`~.inverse.DemandEvaluator` of ``robot`` to reuse."""
     from .inverse import DemandEvaluator
 
     t = np.arange(flip.start, flip.end, dt) + 0.37 * dt  # off the crossing's own instant
@@ -286,7 +346,8 @@ def swing_violation(robot: Robot, flip: SwingFlip, dt: float = 4e-3, evaluator=N
     f, r = d.rotor_forces, d.rolls
     ratio = smooth_reversal_ratio(robot, r, 1.0).max()
     p = robot.params
-    excess = max(f.max() - p.rotor_force_max, p.rotor_force_min - f.min(), 0.0)
+    low, high = p.rotor_force_min + rotor_margin, p.rotor_force_max - rotor_margin
+    excess = max(f.max() - high, low - f.min(), 0.0)
     tilt = max(math.degrees(float(np.abs(r.roll).max())) - 45.0, 0.0)
     return (
         excess / 5.0
@@ -297,10 +358,13 @@ def swing_violation(robot: Robot, flip: SwingFlip, dt: float = 4e-3, evaluator=N
 
 
 def search_swing_flip(
-    robot: Robot | None = None, start: SwingParams = SWING_FLIP, max_evaluations: int = 1500
+    robot: Robot | None = None,
+    start: SwingParams = SWING_FLIP,
+    max_evaluations: int = 1500,
+    rotor_margin: float = 0.0,
 ) -> tuple[SwingFlip, float]:
-    """Nelder–Mead on a :class:`SwingParams` from ``start`` against
-    :func:`swing_violation`; returns the best flip and its violation (0: it flies)."""
+    """Nelder–Mead on a :class:`SwingParams` from ``start`` against :func:`swing_violation`
+    (with ``rotor_margin``, N); returns the best flip and its violation (0: it flies)."""
     from scipy import optimize
 
     from .inverse import DemandEvaluator
@@ -316,7 +380,9 @@ def search_swing_flip(
 
     def cost(x: np.ndarray) -> float:
         try:
-            return swing_violation(robot, flip_of(x), evaluator=evaluator)
+            return swing_violation(
+                robot, flip_of(x), evaluator=evaluator, rotor_margin=rotor_margin
+            )
         except FlyparError:
             return 1e3
 
@@ -346,6 +412,7 @@ __all__ = [
     "CROSSING_PERIOD",
     "SWING_FLIP",
     "Crossing",
+    "FlipManoeuvre",
     "FlipTrajectory",
     "SwingFlip",
     "SwingParams",

@@ -211,15 +211,17 @@ def chain_dynamics(
 
 
 def chain_joint_forces(
-    robot: RobotModel, q9: ArrayLike, v9: ArrayLike, qdd_p: ArrayLike
+    robot: RobotModel, q9: ArrayLike, v9: ArrayLike, qdd_p: ArrayLike, checked: bool = True
 ) -> np.ndarray:
     """Eq. (7): [f_p1; f_p2] (4,) (N), the planar (y, z) forces the drones exert on the chain.
 
-    Raises :class:`~flypar.errors.SingularityError` near a Type-2 singularity.
+    Raises :class:`~flypar.errors.SingularityError` near a Type-2 singularity, unless
+    ``checked`` is False (a planned crossing: :func:`flypar.robot.singularity.plan_joint_forces`).
     """
     qdd_p = as_vector(qdd_p, 4, "qdd_p")
     q9, v9 = _planar(q9, v9)
-    check_singularity(q9)
+    if checked:
+        check_singularity(q9)
     state = evaluate_state(robot, q9, v9)
     J_p, _ = _chain_jacobian_and_drift(robot, state)
     M_p, c_p = _chain_terms(robot, state)
@@ -266,25 +268,30 @@ def passive_chain_model(
     """
     q9, v9 = _planar(q9, v9)
     check_singularity(q9)
-    M_t, c_t, _ = _passive_chain(robot, q9, v9)
+    M_t, c_t, *_ = _passive_chain(robot, q9, v9)
     return M_t, c_t
 
 
 def _passive_chain(robot: RobotModel, q9: np.ndarray, v9: np.ndarray):
-    """M_t, c_t of eq. (11) and J_p of eq. (2) at a planar (q9, v9), unchecked."""
+    """M_t, c_t of eq. (11), J_p of eq. (2), M_p, c_p of eq. (6) and the joints' drift
+    acceleration minus gravity ``J̇_p q̇_p − [g; g]`` (4,) at a planar (q9, v9), unchecked."""
     state = evaluate_state(robot, q9, v9)
     J_p, drift = _chain_jacobian_and_drift(robot, state)
     M_p, c_p = _chain_terms(robot, state)
     m, g = robot.params.drone_mass, robot.params.gravity
-    M_t = np.linalg.solve(J_p.T, M_p) + m * J_p  # eq. (11)
-    c_t = np.linalg.solve(J_p.T, c_p) + m * (drift - np.array([0.0, -g, 0.0, -g]))
-    return M_t, c_t, J_p
+    drift = drift - np.array([0.0, -g, 0.0, -g])
+    try:
+        M_t = np.linalg.solve(J_p.T, M_p) + m * J_p  # eq. (11)
+        c_t = np.linalg.solve(J_p.T, c_p) + m * drift
+    except np.linalg.LinAlgError:  # the links exactly aligned: eq. (7) has no solution
+        M_t, c_t = np.full((4, 4), np.inf), np.full(4, np.inf)
+    return M_t, c_t, J_p, M_p, c_p, drift
 
 
 def passive_chain_terms(robot: RobotModel, q9: np.ndarray, v9: np.ndarray):
     """M_t (4, 4) and c_t (4,) of eq. (11) at the plane's projection of (q9, v9) (9,),
     unchecked (:func:`passive_chain_model` checks the singularity)."""
-    M_t, c_t, _ = _passive_chain(robot, *_planar(q9, v9))
+    M_t, c_t, *_ = _passive_chain(robot, *_planar(q9, v9))
     return M_t, c_t
 
 
@@ -306,6 +313,9 @@ class TickTerms:
     x_G, vx_G : the CoM along x (m) and its rate (m/s), eq. (18)-(20).
     h_G : the CoM's height above the tool (m): a pitch θ moves the CoM by h_G sin θ along x
     relative to the tool.
+    M_p : (4, 4), c_p : (4,) eq. (6); drift : (4,) ``J̇_p q̇_p − [g; g]``, so that
+    ``M_t = J_p⁻ᵀ M_p + m_d J_p`` and ``c_t = J_p⁻ᵀ c_p + m_d drift`` (eq. 11): the terms
+    the chain loop's inversion through a crossing uses where J_p⁻ᵀ is ill-conditioned.
     """
 
     M_t: np.ndarray
@@ -321,6 +331,9 @@ class TickTerms:
     x_G: float
     vx_G: float
     h_G: float = 0.0
+    M_p: np.ndarray | None = None
+    c_p: np.ndarray | None = None
+    drift: np.ndarray | None = None
 
     def solve_M(self, b: np.ndarray) -> np.ndarray:
         """M⁻¹ b (eq. 15)."""
@@ -336,7 +349,7 @@ def tick_terms(robot: RobotModel, q9: ArrayLike, v9: ArrayLike) -> TickTerms:
 
     No singularity check: the control loop stops a run at the singular band itself.
     """
-    M_t, c_t, J_p = _passive_chain(robot, *_planar(q9, v9))
+    M_t, c_t, J_p, M_p, c_p, drift = _passive_chain(robot, *_planar(q9, v9))
     full = full_dynamics(robot, q9, v9)
     A_tau = full.A_tau
     A_tau_pinv = A_tau.T @ np.linalg.inv(A_tau @ A_tau.T)  # eq. (28), minimum norm
@@ -355,6 +368,9 @@ def tick_terms(robot: RobotModel, q9: ArrayLike, v9: ArrayLike) -> TickTerms:
         x_G=float(com[0]),
         vx_G=float(vcom[0]),
         h_G=float(com[2] - q9[2]),
+        M_p=M_p,
+        c_p=c_p,
+        drift=drift,
     )
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..validation import as_vector
-from .dynamics import chain_dynamics
+from .dynamics import chain_dynamics, chain_joint_forces
 from .kinematics import chain_jacobian
 from .model import Q_P, RobotModel
 
@@ -89,10 +89,36 @@ def crossing_condition(
     return CrossingCondition(u, across, force, tool, needed)
 
 
+#: |sin q21| below which :func:`plan_joint_forces` takes a sample's forces as their limit,
+#: the mean of two samples :data:`LIMIT_STEP` (s) to either side (l'Hôpital's, numerically).
+LIMIT_BAND = 1e-6
+LIMIT_STEP = 1e-4
+
+
+def plan_joint_forces(robot: RobotModel, trajectory, times: ArrayLike) -> np.ndarray:
+    """Eq. (7)'s joint forces ``f_p^d = J_p⁻ᵀ (M_p q̈_p^d + c_p)`` (N, 4) (N) of a chain
+    reference at ``times`` (N,) (s), at the desired state: what the drones apply to the
+    chain along the plan. Through a crossing that keeps the crossing condition they stay
+    bounded; at a sample where the links are aligned (|sin q21| < :data:`LIMIT_BAND`) they
+    are their limit there. ``trajectory``: anything with ``evaluate(t)`` (q_p, q̇_p, q̈_p)."""
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    q_p, qd_p, qdd_p = trajectory.evaluate(times)
+    forces = np.empty((len(times), 4))
+    q9, v9 = np.zeros(9), np.zeros(9)
+    for k, t in enumerate(times):
+        if abs(np.sin(q_p[k, 3])) < LIMIT_BAND:
+            sides = plan_joint_forces(robot, trajectory, [t - LIMIT_STEP, t + LIMIT_STEP])
+            forces[k] = sides.mean(axis=0)
+            continue
+        q9[list(Q_P)], v9[list(Q_P)] = q_p[k], qd_p[k]
+        forces[k] = chain_joint_forces(robot, q9, v9, qdd_p[k], checked=False)
+    return forces
+
+
 def _planar_state(q_p: np.ndarray) -> np.ndarray:
     q9 = np.zeros(9)
     q9[list(Q_P)] = q_p
     return q9
 
 
-__all__ = ["CrossingCondition", "crossing_condition", "null_direction"]
+__all__ = ["CrossingCondition", "crossing_condition", "null_direction", "plan_joint_forces"]

@@ -12,6 +12,7 @@ from .log import LOG_COLUMNS
 from .loop import CompiledLoop, SimulationLoop
 from .options import SCENARIOS, SimulationOptions, check_noise
 from .parts import (
+    Flip,
     Follow,
     Push,
     Run,
@@ -34,6 +35,7 @@ __all__ = [
     "SimulationError",
     "SimulationLoop",
     "SimulationOptions",
+    "Flip",
     "Follow",
     "Push",
     "Run",

@@ -153,20 +153,15 @@ def check_trajectory(
     clearance = 2.0 * robot.params.arm_length
     q9 = np.zeros(9)
     desired = trajectory.evaluate(times)[0]
-    for t, q_p in zip(times, desired, strict=True):
+    crossed = _crossed_band(times, np.abs(np.sin(desired[:, 3])) < threshold, planned)
+    for t, q_p, through in zip(times, desired, crossed, strict=True):
         q9[list(Q_P)] = q_p
         margin = abs(np.sin(q9[6]))
-        if margin < threshold:
-            words = ""
-            if planned:
-                words = (
-                    f"; its crossing at t = {planned[0]:.3f} s satisfies the crossing "
-                    "condition, but the cascade does not fly through the band "
-                    "(docs/reconfiguration.md)"
-                )
+        if margin < threshold and not through:
             raise TrajectoryError(
                 f"desired q21 = {q9[6]:.4f} rad is within the singular band "
-                f"(|sin q21| = {margin:.4f} < {threshold:g}: the links are nearly aligned)" + words,
+                f"(|sin q21| = {margin:.4f} < {threshold:g}: the links are nearly aligned) "
+                "and does not cross it there",
                 float(t),
                 margin,
             )
@@ -179,6 +174,22 @@ def check_trajectory(
                 float(t),
                 distance,
             )
+
+
+def _crossed_band(times: np.ndarray, in_band: np.ndarray, crossings: list[float]) -> np.ndarray:
+    """(N,) whether each sample lies in a stretch of the singular band that a crossing
+    keeping the condition goes through (the samples of ``times`` in band between the ones
+    out of band around it)."""
+    through = np.zeros(len(times), dtype=bool)
+    for t_c in crossings:
+        k = int(np.searchsorted(times, t_c))
+        low, high = k, k
+        while low > 0 and in_band[low - 1]:
+            low -= 1
+        while high < len(times) and in_band[high]:
+            high += 1
+        through[low:high] = True
+    return through
 
 
 def _check_crossings(robot: Robot, trajectory, duration: float) -> list[float]:
@@ -262,9 +273,10 @@ KEY_POSE_PERIOD = 0.1
 
 def _key_points(trajectory, duration: float) -> tuple[np.ndarray, np.ndarray, str]:
     """The poses (n, 4) the checks hold a trajectory to, when it reaches them (n,) (s), and
-    what they are called: a :class:`Trajectory`'s waypoints, or any other's samples every
+    what they are called: a :class:`Trajectory`'s waypoints (or those of any trajectory with
+    ``waypoints`` and ``waypoint_times``, its poses at rest), or any other's samples every
     :data:`KEY_POSE_PERIOD` s over [0, ``duration``]."""
-    if isinstance(trajectory, Trajectory):
+    if isinstance(trajectory, Trajectory) or hasattr(trajectory, "waypoint_times"):
         return trajectory.waypoints, trajectory.waypoint_times, "waypoint"
     times = np.arange(0.0, duration + 0.5 * KEY_POSE_PERIOD, KEY_POSE_PERIOD)
     return evaluate_checked(trajectory, times)[0], times, "sample"

@@ -77,6 +77,9 @@ class _Loop:
         self.rolls: np.ndarray | None = None
         """The reference's exact rolls (n + 1, 6) (:func:`flypar.control.rolls.roll_table`)
         for the cascade's exact feedforward, or None."""
+        self.crossing: np.ndarray | None = None
+        """``[λ², f_p^d]`` at every tick (n + 1, 5) of a plan through the Type-2 singularity
+        (:func:`flypar.control.crossing.crossing_table`), or None."""
         self.tool_force: np.ndarray | None = None
         """The force sensor's reading (3,) of this tick (None without walls or sensor)."""
         self.mocap: tuple[np.ndarray, np.ndarray] | None = None
@@ -230,7 +233,7 @@ class SimulationLoop:
         q9, v9 = plant.paper_state()
         if loop.task is None:
             desired, rate, acceleration = loop.reference = self.trajectory(t)
-            failure = _out_of_bounds(k, q9, desired, options)
+            failure = _out_of_bounds(k, q9, desired, options, self._planned_band(k))
             if failure is not None:
                 return failure
         drones = loop.drones
@@ -251,10 +254,12 @@ class SimulationLoop:
                     return failure
                 if loop.task is not None:
                     desired, rate, acceleration = loop.reference
-                    failure = _out_of_bounds(k, q9, desired, options)
+                    failure = _out_of_bounds(k, q9, desired, options, self._planned_band(k))
                     if failure is not None:
                         return failure
             rolls = {} if loop.rolls is None else {"rolls": loop.rolls[k]}
+            if loop.crossing is not None:
+                rolls["crossing"] = loop.crossing[k]
             if offboard is None:
                 out = loop.cascade.step(
                     q_e, v_e, desired, rate, acceleration, b, contact, loop.tool_force, **rolls
@@ -298,6 +303,12 @@ class SimulationLoop:
         for name, value in row.items():
             log[name][k] = value
         return None
+
+    def _planned_band(self, k: int) -> bool:
+        """Whether tick ``k`` lies where the plan crosses the Type-2 singularity (its λ² > 0):
+        there the singular band is no stop."""
+        crossing = self.parts.crossing
+        return crossing is not None and bool(crossing[k, 0] > 0.0)
 
     def _estimate(self, t: float, q9: np.ndarray):
         """Measure tick :attr:`k` and fuse it: ``(q_m, q_e, v_e)``, the measurement logged
@@ -501,6 +512,8 @@ class CompiledLoop(SimulationLoop):
             self._set_drones(parts.drones, n)
         if parts.rolls is not None:
             self._kernel.set_rolls(np.ascontiguousarray(parts.rolls))
+        if parts.crossing is not None:
+            self._kernel.set_crossing(np.ascontiguousarray(parts.crossing))
         if parts.mocap is not None:  # Sensors.mocap_sample's stream, one row per sample used
             taken, fresh = parts.mocap
             mocap_noise = None
@@ -598,12 +611,13 @@ def _failure(rows: int, reason: str, message: str, value: float, options) -> tup
     return (rows, message, reason)
 
 
-def _out_of_bounds(k, q9, desired, options):
-    """A failure if the state at tick ``k`` is beyond the divergence bounds, else None."""
+def _out_of_bounds(k, q9, desired, options, planned: bool = False):
+    """A failure if the state at tick ``k`` is beyond the divergence bounds, else None; the
+    singular band is one of them unless the plan crosses it there (``planned``)."""
     error = _effector_error(q9, desired)
     if error > options.divergence_bound:
         return _failure(k, "tracking_error", "", error, options)
-    if abs(np.sin(q9[6])) < SINGULARITY_THRESHOLD:
+    if not planned and abs(np.sin(q9[6])) < SINGULARITY_THRESHOLD:
         return _failure(k, "singularity", "", q9[6], options)
     return None
 

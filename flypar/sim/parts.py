@@ -31,6 +31,7 @@ import numpy as np
 
 from ..control.autopilot import Autopilot, tuned_inertia
 from ..control.cascade import CascadeController, ControllerSettings, Gains
+from ..control.crossing import crossing_table
 from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
@@ -48,6 +49,7 @@ from ..engine import (
 )
 from ..engine import available as engine_available  # the kernel is built (pre-run tables)
 from ..errors import InputError
+from ..planning.crossing import SWING_FLIP, FlipManoeuvre, SwingParams, swing_flip
 from ..robot.dynamics import tick_terms
 from ..robot.model import Q_P, default_configuration
 from ..robot.params import RobotParams
@@ -222,8 +224,9 @@ class Task:
         if self.duration is not None:
             check_seconds("duration", self.duration)
 
-    def desired(self, start_q_p: np.ndarray):
-        """The desired q_p of the task from the start pose ``start_q_p`` (4,)."""
+    def desired(self, start_q_p: np.ndarray, robot: Robot | None = None):
+        """The desired q_p of the task from the start pose ``start_q_p`` (4,), planned for
+        the controller's model ``robot`` where the task plans (the flip)."""
         raise NotImplementedError
 
     def default_controller(self) -> ControllerSettings:
@@ -244,7 +247,7 @@ class Stabilise(Task):
 
     scenario: ClassVar[str] = "stabilise"
 
-    def desired(self, start_q_p: np.ndarray) -> Trajectory:
+    def desired(self, start_q_p: np.ndarray, robot: Robot | None = None) -> Trajectory:
         return hold(start_q_p)
 
 
@@ -260,8 +263,45 @@ class Square(Task):
         super().__post_init__()
         check_seconds("t_e", self.t_e)
 
-    def desired(self, start_q_p: np.ndarray) -> Trajectory:
+    def desired(self, start_q_p: np.ndarray, robot: Robot | None = None) -> Trajectory:
         return square(start_q_p, self.t_e, SQUARE_START)
+
+
+@dataclass(frozen=True)
+class Flip(Task):
+    """Reconfiguration (docs/reconfiguration.md): stabilise for 3 s, swing the chain
+    through the Type-2 singularity to the other assembly mode (the tool above the drones),
+    hold it for ``hold_time`` (s), swing back along the same flip reversed, and hold the
+    start pose for :data:`FLIP_TAIL` s. ``shape``: the swing's
+    (:class:`~flypar.planning.crossing.SwingParams`; its height bump is solved from the
+    crossing condition for the controller's model)."""
+
+    hold_time: float = 2.0
+    shape: SwingParams = SWING_FLIP
+
+    scenario: ClassVar[str] = "flip"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_seconds("hold_time", self.hold_time)
+        if not isinstance(self.shape, SwingParams):
+            raise InputError(
+                f"shape must be a flypar.planning.SwingParams, got {type(self.shape).__name__}"
+            )
+
+    def desired(self, start_q_p: np.ndarray, robot: Robot | None = None) -> FlipManoeuvre:
+        flip = swing_flip(robot, self.shape, start_q_p, SQUARE_START)
+        return FlipManoeuvre(flip, self.hold_time)
+
+    def planned_duration(self, trajectory) -> float:
+        """:attr:`duration`, or the return's end and :data:`FLIP_TAIL` s more."""
+        if self.duration is not None:
+            return float(self.duration)
+        return trajectory.end + FLIP_TAIL
+
+
+#: How long (s) the flip scenario holds the start pose after the return.
+FLIP_TAIL = 2.0
 
 
 @dataclass(frozen=True)
@@ -296,7 +336,7 @@ class Follow(Task):
             return float(edges[0])
         return None
 
-    def desired(self, start_q_p: np.ndarray):
+    def desired(self, start_q_p: np.ndarray, robot: Robot | None = None):
         return self.trajectory
 
 
@@ -399,7 +439,7 @@ class Run:
         plant_robot = self.world.load(robot)
         walls = self._walls()
         start_q9 = default_configuration()
-        trajectory, push_task, options = self._plan(walls, start_q9[list(Q_P)])
+        trajectory, push_task, options = self._plan(walls, start_q9[list(Q_P)], robot)
         self._check(robot, plant_robot, trajectory, push_task, options, start_q9)
         parts = (robot, plant_robot, trajectory, push_task, options, start_q9)
         return self._assemble(*parts, stepwise)
@@ -418,14 +458,14 @@ class Run:
             return None
         return self.task.default_controller() if c is None else c
 
-    def _plan(self, walls, start_q_p: np.ndarray):
+    def _plan(self, walls, start_q_p: np.ndarray, robot: Robot):
         """The trajectory (and the push's task), and the options as the run uses them."""
         task, push_task = self.task, None
         if isinstance(task, Push):
             push_task = PushTask(task.plan, walls[0], start_q_p, self.sensors.force_sensor)
             trajectory = push_task.reconfigure
         else:
-            trajectory = task.desired(start_q_p)
+            trajectory = task.desired(start_q_p, robot)
         duration = task.planned_duration(trajectory)
         options = self._options(walls, duration)
         if push_task is None or task.window is not None:  # refuses a malformed window
@@ -494,6 +534,27 @@ class Run:
             return None
         return roll_table(robot, trajectory, n, dt, self._chain_forces(robot))
 
+    def _tables(self, robot, controller, trajectory, n: int, dt: float):
+        """The exact rolls (:meth:`_rolls`) and the crossing table (:meth:`_crossing`)."""
+        rolls = self._rolls(robot, controller, trajectory, n, dt)
+        return rolls, self._crossing(robot, controller, trajectory, n, dt)
+
+    def _crossing(self, robot, controller, trajectory, n: int, dt: float):
+        """``[λ², f_p^d]`` at every tick (n + 1, 5) of a plan through the Type-2 singularity
+        (:func:`flypar.control.crossing.crossing_table`) for the cascade, or None where the
+        plan stays out of its crossing band. Only the cascade flies through it."""
+        settings = getattr(controller, "settings", None)
+        band = getattr(settings, "crossing_band", None)
+        if band is None or not moves(trajectory):
+            return None
+        table = crossing_table(robot, trajectory, n, dt, band, settings.crossing_damping)
+        if table is not None and (self.vehicle.offboard or self.vehicle.custom):
+            raise InputError(
+                "this plan crosses the Type-2 singularity: only the cascade in the direct mode "
+                "flies through it (docs/reconfiguration.md)"
+            )
+        return table
+
     def _assemble(self, robot, plant_robot, trajectory, push_task, options, start_q9, stepwise):
         """The plant, the robot's computer (sensors, estimator, controller), the log, the loop."""
         compiled = self.engine == "compiled"
@@ -555,8 +616,8 @@ class Run:
         )
         parts.offboard = computer
         n = int(round(options.duration / options.dt))
-        if push_task is None:
-            parts.rolls = self._rolls(robot, controller, trajectory, n, options.dt)
+        if push_task is None:  # the reference's tables, read by both engines
+            parts.rolls, parts.crossing = self._tables(robot, controller, trajectory, n, options.dt)
         sensing = self.sensors
         if sensing.mocap_rate is not None:  # the motion capture's samples, taken and received
             period = 1 if drones is None else drones.ticks

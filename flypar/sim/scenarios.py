@@ -29,7 +29,7 @@ from ..world.disturbances import Disturbances
 from ..world.sensors import ENCODER_COUNTS, SensorSettings
 from .loop import SimulationLoop
 from .options import _ALIASES, DIVERGENCE_BOUND, SCENARIOS, SimulationOptions
-from .parts import Follow, Push, Run, Square, Stabilise, Task, Vehicle, World
+from .parts import Flip, Follow, Push, Run, Square, Stabilise, Task, Vehicle, World
 from .result import Result
 
 
@@ -77,7 +77,9 @@ def simulate(
 
     Parameters
     ----------
-    scenario : {"square", "stabilise", "push"} (alias "stabilize")
+    scenario : {"square", "stabilise", "push", "flip"} (alias "stabilize")
+        ``"flip"``: through the Type-2 singularity to the other assembly mode and back
+        (:class:`~flypar.sim.parts.Flip`, docs/reconfiguration.md).
     params : RobotParams, TOML path or None
         The robot (the project's defaults, docs/model.md, when ``None``).
     t_e : float
@@ -270,6 +272,8 @@ def _task(o: SimpleNamespace) -> Task:
         return Follow(o.trajectory, o.scenario, duration=o.duration, window=o.window)
     if o.scenario == "square":
         return Square(o.t_e, duration=o.duration, window=o.window)
+    if o.scenario == "flip":
+        return Flip(duration=o.duration, window=o.window)
     return Stabilise(duration=o.duration, window=o.window)
 
 

@@ -280,12 +280,41 @@ def summarize(result: Result, wall_time: float | None = None) -> dict:
         "min_singularity_margin": float(np.abs(np.sin(result.q[:, 6])).min()),
         "singularity_threshold": SINGULARITY_THRESHOLD,
     }
+    crossed = crossing_summary(result, window)
+    if crossed is not None:
+        summary["crossings"] = crossed
     if result.phases is not None:
         summary.update(push_summary(result, window))
     if wall_time is not None:
         summary["wall_time_s"] = wall_time
         summary["real_time_factor"] = float(result.t[-1] / wall_time) if wall_time > 0 else None
     return summary
+
+
+#: Half-width (s) of the stretch about a crossing of the Type-2 singularity that the summary
+#: reports apart (``crossings``).
+CROSSING_WINDOW = 0.1
+
+
+def crossing_summary(result: Result, window: np.ndarray) -> dict | None:
+    """The desired chain's crossings of the Type-2 singularity (sin q21^d changes sign) and
+    the effector error within :data:`CROSSING_WINDOW` s of them and outside (over
+    ``window``), or None for a run without one. ``mode_at_end``: +1 when the run ends with
+    the tool below the drones (sin q21 > 0), −1 above."""
+    sine = np.sin(result.q_p_desired[:, 3])
+    ticks = np.flatnonzero(np.sign(sine[:-1]) * np.sign(sine[1:]) < 0.0)
+    if ticks.size == 0:
+        return None
+    times = result.t[ticks]
+    near = (np.abs(result.t[:, None] - times[None, :]) <= CROSSING_WINDOW).any(axis=1)
+    error = result.effector_error
+    return {
+        "times_s": [float(t) for t in times],
+        "window_s": CROSSING_WINDOW,
+        "effector_error_near_mm": _stats(error[window & near], 1e3),
+        "effector_error_outside_mm": _stats(error[window & ~near], 1e3),
+        "mode_at_end": int(np.sign(np.sin(result.q[-1, 6]))),
+    }
 
 
 def push_summary(result: Result, window: np.ndarray) -> dict:
@@ -343,8 +372,21 @@ def _stats_row(label: str, stats: dict) -> str:
     return f"{label:24s}" + "".join(f"{cell:>10s}" for cell in cells)
 
 
-def summary_table(summary: dict) -> str:
-    """The summary as a plain-text table for the terminal."""
+def _crossing_rows(crossed: dict | None) -> list[str]:
+    """The table's lines of a run through the Type-2 singularity (none without a crossing)."""
+    if crossed is None:
+        return []
+    times = ", ".join(f"{t:.3f}" for t in crossed["times_s"])
+    width = crossed["window_s"]
+    return [
+        f"{'crossings of q21 = π':24s}   at {times} s",
+        _stats_row(f"  effector ±{width:g} s (mm)", crossed["effector_error_near_mm"]),
+        _stats_row("  effector elsewhere (mm)", crossed["effector_error_outside_mm"]),
+    ]
+
+
+def _header(summary: dict) -> list[str]:
+    """The table's first lines: the window, and what differs from the defaults."""
     lines = [
         f"{summary['scenario']} (window {summary['window_s'][0]:g}–{summary['window_s'][1]:g} s: "
         f"{summary.get('window_reason') or 'the scenario window'})"
@@ -368,6 +410,12 @@ def summary_table(summary: dict) -> str:
         if autopilot["differs"]:
             line += " (" + ", ".join(f"{k} = {v}" for k, v in autopilot["differs"].items()) + ")"
         lines.append(line)
+    return lines
+
+
+def summary_table(summary: dict) -> str:
+    """The summary as a plain-text table for the terminal."""
+    lines = _header(summary)
     lines.append(f"{'':24s}{'final':>10s}{'RMS':>10s}{'max':>10s}")
     for key, label in (
         ("effector_error_mm", "effector position (mm)"),
@@ -397,6 +445,7 @@ def summary_table(summary: dict) -> str:
             + ("   sensor" if summary["force_sensor"] else "   estimated from b")
             + f", {summary['interaction_mode']} control"
         )
+    lines += _crossing_rows(summary.get("crossings"))
     lo, hi = summary["rotor_force_range_N"]
     lines.append(f"{'commanded rotor forces':24s}{lo:10.3f} to {hi:.3f} N")
     lines.append(f"{'max drone roll rate':24s}{summary['max_roll_rate_rad_s']:10.3f} rad/s")

@@ -427,6 +427,62 @@ def figure_autopilot(result):
     return fig
 
 
+#: How many robot snapshots the flip's strip draws over each crossing's swing.
+FLIP_SNAPSHOTS = 9
+#: Horizontal step (m) between two snapshots of the strip.
+FLIP_STRIP_STEP = 1.5
+
+
+def figure_flip(result, robot=None):
+    """A run through the Type-2 singularity: the robot as flown, a strip of snapshots in the
+    y–z plane over the first crossing's swing (each shifted along y); the plan's joint-force
+    norm |w| = |J_p⁻ᵀ (M_p q̈_p^d + c_p)| (eq. 7, bounded where the crossing condition holds)
+    with the crossings marked; and the effector error, the ±0.1 s about each crossing shaded."""
+    from ..robot.robot import load_robot
+    from ..robot.singularity import plan_joint_forces
+
+    robot = robot or load_robot(result.params)
+    crossed = (result.summary or {}).get("crossings") or {"times_s": [], "window_s": 0.0}
+    times, width = crossed["times_s"], crossed["window_s"]
+    fig = pyplot().figure(layout="constrained", figsize=(11, 7.5))
+    strip, forces, errors = fig.subplots(3, 1, height_ratios=(1.5, 1.0, 1.0))
+    trajectory = result.trajectory
+    start = trajectory.start  # the swing: as long after the first crossing as before it
+    end = min(2.0 * times[0] - start, result.t[-1]) if times else result.t[-1]
+    for k, t in enumerate(np.linspace(start, end, FLIP_SNAPSHOTS)):
+        i = min(int(np.searchsorted(result.t, t)), len(result.t) - 1)
+        q9 = result.q[i].copy()
+        q9[1] += k * FLIP_STRIP_STEP  # the strip: each snapshot beside the last
+        draw_chain(strip, robot, q9, alpha=0.85)
+        strip.annotate(f"{result.t[i]:.2f} s", (q9[1], q9[2] - 0.35), ha="center", fontsize=8)
+    strip.axhline(0.0, color="0.5", lw=0.8)
+    strip.set_title(
+        "the flip as flown: snapshots along the swing, y–z plane (shifted along y)", fontsize=10
+    )
+    strip.set_xlabel("y (m, each snapshot shifted)")
+    t = np.arange(trajectory.start, min(trajectory.end, result.t[-1]), 5e-3) + 1.7e-4
+    w = np.linalg.norm(plan_joint_forces(robot, trajectory, t), axis=1)
+    forces.plot(t, w, color="tab:green", lw=1.2, label="|w| of the plan (eq. 7)")
+    forces.set_ylabel("|w| (N)")
+    forces.set_title(
+        "the drones' forces on the chain along the plan, bounded through each crossing",
+        fontsize=10,
+    )
+    errors.plot(result.t, 1e3 * result.effector_error, color=OBTAINED, lw=1.0)
+    errors.set_ylabel("effector error (mm)")
+    errors.set_xlabel("t (s)")
+    for k, tc in enumerate(times):
+        for axis in (forces, errors):
+            axis.axvline(tc, color="tab:red", lw=0.8, ls="--",
+                         label="q21 = π" if (k == 0 and axis is forces) else None)  # fmt: skip
+        errors.axvspan(tc - width, tc + width, color="tab:red", alpha=0.12)
+    for axis in (forces, errors):
+        axis.grid(alpha=0.3)
+    forces.sharex(errors)
+    forces.legend(loc="upper right", fontsize=8)
+    return fig
+
+
 def result_figures(
     result, out: str | Path, formats: tuple[str, ...] = ("png",), dpi: int = 120
 ) -> dict[str, Path]:
@@ -446,6 +502,8 @@ def result_figures(
         }
     elif _moves(result):
         makers |= {"fig7_path": figure_path, "fig8_error_vs_rate": figure_error_vs_rate}
+        if (result.summary or {}).get("crossings"):
+            makers["fig10_flip"] = figure_flip
     if result.autopilot is not None:
         makers["fig9_autopilot"] = figure_autopilot
     paths = {}

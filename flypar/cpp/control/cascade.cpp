@@ -17,16 +17,28 @@ void Cascade::reset() {
   started_ = false;
   force_integral_ = 0.0;
   in_contact_ = false;
+  holding_b_ = false;
   lag_.reset();
 }
 
 void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
                    const Vec4& qdd_p_d, const Vec9* b_in, const ContactReference* contact,
-                   const Vec3* tool_force, ControlOutput& out, const Vec6* rolls) {
+                   const Vec3* tool_force, ControlOutput& out, const Vec6* rolls,
+                   const Vec5* crossing) {
   evaluator_.tick_terms(q9, v9, terms_);  // Pinocchio, at the measured state
   rolls_ = config_.exact_feedforward ? rolls : nullptr;
+  crossing_ = crossing != nullptr && (*crossing)[0] > 0.0 ? crossing : nullptr;
   Vec9 b_store = b_in == nullptr ? Vec9::Zero() : *b_in;
   Vec9* b = b_in == nullptr ? nullptr : &b_store;
+  if (crossing_ == nullptr) {
+    holding_b_ = false;
+  } else if (b != nullptr) {  // through the crossing the chain loop cancels b as it entered it
+    if (!holding_b_) {
+      for (int k = 0; k < 4; ++k) held_b_[k] = b_store[Q_P[k]];
+      holding_b_ = true;
+    }
+    for (int k = 0; k < 4; ++k) b_store[Q_P[k]] = held_b_[k];
+  }
   const Vec3* F_inv = tool_force;
   Vec3 F_inv_store;
   Vec2 f, u_phi;
@@ -112,9 +124,19 @@ void Cascade::chain_forces(const Vec9& q9, const Vec4& u_p, const Vec9* b, const
   Vec4 asked = u_p;  // the model's share of u_p
   if (b != nullptr)
     for (int k = 0; k < 4; ++k) asked[k] -= (*b)[Q_P[k]];
-  f_u = terms_.M_t * asked + terms_.c_t;  // eq. (22), lower line
-  if (F != nullptr)  // eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
-    f_u -= terms_.J_pT_lu.solve(Vec4((*F)[1], (*F)[2], 0.0, 0.0));
+  if (crossing_ != nullptr) {  // near a planned crossing: eq. (7) damped (crossing.py)
+    const Mat4& J_p = terms_.J_p;
+    Vec4 r = terms_.M_p * asked + terms_.c_p;  // eq. (6)'s right-hand side
+    if (F != nullptr) r -= Vec4((*F)[1], (*F)[2], 0.0, 0.0);
+    const Vec4 f_plan = crossing_->tail<4>();
+    const Mat4 normal = J_p * J_p.transpose() + (*crossing_)[0] * Mat4::Identity();
+    const Vec4 f_p = f_plan + normal.llt().solve(J_p * (r - J_p.transpose() * f_plan));
+    f_u = f_p + config_.drone_mass * (J_p * asked + terms_.drift);  // eq. (11)
+  } else {
+    f_u = terms_.M_t * asked + terms_.c_t;  // eq. (22), lower line
+    if (F != nullptr)  // eq. (7) with the tool's force: f_p = J_p⁻ᵀ (M_p q̈_p + c_p − Q_F)
+      f_u -= terms_.J_pT_lu.solve(Vec4((*F)[1], (*F)[2], 0.0, 0.0));
+  }
   for (int i = 0; i < 2; ++i) {
     const double roll = q9[PHI1 + i];
     const double fy = f_u[2 * i], fz = f_u[2 * i + 1];

@@ -93,11 +93,13 @@ class Cascade {
   Cascade(RobotPtr robot, ControllerConfig config);
   // CascadeController.reset
   void reset();
-  // CascadeController.step; b, contact, tool_force and rolls (φ1, φ2, their rates and
-  // accelerations: flypar.control.rolls.RollProfile.at) may be null.
+  // CascadeController.step; b, contact, tool_force, rolls (φ1, φ2, their rates and
+  // accelerations: flypar.control.rolls.RollProfile.at) and crossing ([λ², f_p^d] of a
+  // planned crossing: flypar.control.crossing.crossing_table) may be null.
   void step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4& qd_p_d,
             const Vec4& qdd_p_d, const Vec9* b, const ContactReference* contact,
-            const Vec3* tool_force, ControlOutput& out, const Vec6* rolls = nullptr);
+            const Vec3* tool_force, ControlOutput& out, const Vec6* rolls = nullptr,
+            const Vec5* crossing = nullptr);
   // CascadeController.predict: the model's q̈9 at the last tick under rotor_forces.
   Vec9 predict(const Vec8& rotor_forces);
   const RotorLagModel& rotor_lag() const { return lag_; }
@@ -133,6 +135,9 @@ class Cascade {
   RotorLagModel lag_;
   bool started_ = false;
   const Vec6* rolls_ = nullptr;  // this tick's exact rolls (exact_feedforward), or null
+  const Vec5* crossing_ = nullptr;  // this tick's [λ², f_p^d] (λ² > 0), or null
+  bool holding_b_ = false;          // b's chain part held through a planned crossing
+  Vec4 held_b_ = Vec4::Zero();
   double force_integral_ = 0.0;
   bool in_contact_ = false;
   bool has_tool_force_ = false;

@@ -139,8 +139,12 @@ void TermsEvaluator::chain_terms(const Vec9& q9, const Vec9& v9, TickTerms& out)
       S_p.transpose() * pinocchio::rnea(r.chain_model, chain_data_, q_, v_, a_);
   out.J_pT_lu.compute(J_p.transpose());
   const Vec4 gravity4(0.0, -r.gravity, 0.0, -r.gravity);
+  out.J_p = J_p;
+  out.M_p = M_p;
+  out.c_p = c_p;
+  out.drift = drift - gravity4;
   out.M_t = out.J_pT_lu.solve(M_p) + drone_mass_ * J_p;  // eq. (11)
-  out.c_t = out.J_pT_lu.solve(c_p) + drone_mass_ * (drift - gravity4);
+  out.c_t = out.J_pT_lu.solve(c_p) + drone_mass_ * out.drift;
 }
 
 void TermsEvaluator::tick_terms(const Vec9& q9, const Vec9& v9, TickTerms& out) {

@@ -25,6 +25,10 @@ struct TickTerms {
   double x_G = 0.0, vx_G = 0.0;            // CoM along x (m) and its rate (m/s)
   double h_G = 0.0;                        // the CoM's height above the tool (m)
   Vec9 M_x = Vec9::Zero();                 // M's x row (eq. 14)
+  // for the chain loop through a planned crossing (flypar/control/crossing.py)
+  Mat4 J_p = Mat4::Zero(), M_p = Mat4::Zero();  // eq. (2), eq. (6)
+  Vec4 c_p = Vec4::Zero();                      // eq. (6)
+  Vec4 drift = Vec4::Zero();                    // J̇_p q̇_p − [g; g]
 };
 
 // Evaluates TickTerms (flypar.robot.dynamics.tick_terms); owns its Pinocchio Data.

@@ -18,6 +18,7 @@ using Mat = Eigen::MatrixXd;
 using Vec2 = Eigen::Vector2d;
 using Vec3 = Eigen::Vector3d;
 using Vec4 = Eigen::Vector4d;
+using Vec5 = Eigen::Matrix<double, 5, 1>;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Vec8 = Eigen::Matrix<double, 8, 1>;
 using Vec9 = Eigen::Matrix<double, 9, 1>;

@@ -40,7 +40,8 @@ bool Loop::out_of_bounds(int k, const Vec9& q9, const Vec4& desired, double& err
     failure_ = LoopFailure{k, "tracking_error", "", error};
     return true;
   }
-  if (std::abs(std::sin(q9[Q21])) < in_.singularity_threshold) {
+  const bool planned = in_.crossing != nullptr && in_.crossing[5 * k] > 0.0;  // crosses here
+  if (!planned && std::abs(std::sin(q9[Q21])) < in_.singularity_threshold) {
     failure_ = LoopFailure{k, "singularity", "", q9[Q21]};
     return true;
   }
@@ -158,9 +159,12 @@ bool Loop::tick(int k) {
   acceleration_ = acceleration;
   Vec6 rolls;
   if (in_.rolls != nullptr) rolls = row<6>(in_.rolls, k);
+  Vec5 crossing;
+  if (in_.crossing != nullptr) crossing = row<5>(in_.crossing, k);
   cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b,
                 in_force_control ? &contact : nullptr, tool_force, out_,
-                in_.rolls != nullptr ? &rolls : nullptr);
+                in_.rolls != nullptr ? &rolls : nullptr,
+                in_.crossing != nullptr ? &crossing : nullptr);
   predicted_ = out_.predicted_acceleration;
   has_predicted_ = true;
   desired_ = desired;

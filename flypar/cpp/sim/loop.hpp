@@ -34,6 +34,7 @@ struct LoopInputs {
   const double* external = nullptr;     // (n, 3, 3) world forces, or null
   const double* force_noise = nullptr;  // (n+1, 3) force-sensor noise, or null
   const double* rolls = nullptr;        // (n+1, 6) the reference's exact rolls, or null
+  const double* crossing = nullptr;     // (n+1, 5) [λ², f_p^d] of a planned crossing, or null
   bool force_sensor = true;
   int delay = 0;                        // ticks of measurement delay
   double dt = 1e-3;
@@ -99,6 +100,9 @@ class Loop {
   // The reference's exact rolls (n+1, 6) (flypar.control.rolls.roll_table), for the
   // cascade's exact feedforward; it must outlive the loop.
   void set_rolls(const double* rolls) { in_.rolls = rolls; }
+  // [λ², f_p^d] at every tick (n+1, 5) of a plan through the Type-2 singularity
+  // (flypar.control.crossing.crossing_table); it must outlive the loop.
+  void set_crossing(const double* crossing) { in_.crossing = crossing; }
   int last_tick() const { return n_; }  // the run's last tick (the push ends it early)
 
  private:
