@@ -104,5 +104,5 @@ class FilteredDerivative:
         acceleration = None
         if self._second is not None:
             acceleration = self._second((rate - self._previous_rate) / self.dt)
-        self._previous_rate = rate
+        self._previous_rate = rate.copy()  # the caller may change what it is given
         return rate, acceleration

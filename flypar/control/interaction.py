@@ -67,6 +67,39 @@ def push_wall(stiffness: float = 1000.0, damping: float = 10.0, friction: float 
     )
 
 
+#: The ceiling's height (m) of :func:`ceiling_wall`: the underside of a bridge deck.
+CEILING_HEIGHT = 2.8
+
+
+def ceiling_wall(
+    height: float = CEILING_HEIGHT, stiffness: float = 1000.0, damping: float = 10.0,
+    friction: float = 0.3,
+) -> Wall:  # fmt: skip
+    """A ceiling at ``height`` (m) over the robot, its face looking down (normal −z): the
+    tool reaches it only from above the drones (docs/reconfiguration.md)."""
+    return Wall(
+        point=(0.0, 0.0, height),
+        normal=(0.0, 0.0, -1.0),
+        stiffness=stiffness,
+        damping=damping,
+        friction=friction,
+    )
+
+
+def faces_down(wall: Wall) -> bool:
+    """Whether the tool pushes up on ``wall`` (a ceiling: its normal points down)."""
+    return float(wall.n[2]) < -0.5
+
+
+def ceiling_plan(force: float = 2.0) -> PushPlan:
+    """The push on a ceiling: the chain flips to the other assembly mode (the mirror of the
+    start pose, φ = −60°, q21 = 300°: the tool above the drones), climbs to the ceiling
+    within ``reconfigure_time``, presses ``force`` (N) and slides 0.2 m along it."""
+    return PushPlan(
+        force=force, phi=math.radians(-60.0), q21=math.radians(300.0), reconfigure_time=8.5
+    )
+
+
 @dataclass(frozen=True)
 class PushPlan:
     """The push scenario's motion and force profile (SI units, angles in rad)."""
@@ -151,6 +184,10 @@ class PushTask:
     force_sensor: bool = True
     """Whether the normal force comes from a force sensor (else: estimated; a higher
     threshold, and the touch also found by the estimated position reaching the face)."""
+    reconfigure_with: object | None = None
+    """How the chain gets from the start pose to the pose in front of the face: a function
+    ``(start_q_p, pre_contact, start, duration) → trajectory`` (the ceiling push's flip:
+    :func:`flypar.planning.crossing.flip_then`); ``None``: one rest-to-rest edge."""
     phases: dict = field(default_factory=dict)
     """Start time (s) of each phase reached: reconfigure, approach, press, slide, hold,
     back_off, end."""
@@ -170,9 +207,14 @@ class PushTask:
         self.contact_point = start_tool + gap * self.n_in
         pre = self.contact_point - p.standoff * self.n_in
         self.pre_contact = np.array([pre[1], pre[2], p.phi, p.q21])
-        self.reconfigure = Trajectory(
-            np.vstack([self.start_q_p, self.pre_contact]), [p.reconfigure_time], p.start
-        )
+        if self.reconfigure_with is None:
+            self.reconfigure = Trajectory(
+                np.vstack([self.start_q_p, self.pre_contact]), [p.reconfigure_time], p.start
+            )
+        else:
+            self.reconfigure = self.reconfigure_with(
+                self.start_q_p, self.pre_contact, p.start, p.reconfigure_time
+            )
         self.approach_start = p.start + p.reconfigure_time
         self.phases = {"reconfigure": p.start, "approach": self.approach_start}
         self.touch: np.ndarray | None = None
@@ -349,8 +391,12 @@ __all__ = [
     "CONTACT_FORCE_THRESHOLD",
     "ESTIMATED_FORCE_THRESHOLD",
     "CONTACT_TOLERANCE",
+    "CEILING_HEIGHT",
     "PUSH_START",
     "PushPlan",
+    "ceiling_plan",
+    "ceiling_wall",
+    "faces_down",
     "PushTask",
     "push_wall",
 ]

@@ -3,7 +3,15 @@
 future work on payload-aware trajectories), plans on disk (:mod:`.io`), and crossings of
 the Type-2 singularity (:mod:`.crossing`)."""
 
-from .crossing import SWING_FLIP, FlipManoeuvre, SwingParams, swing_flip
+from .crossing import (
+    SWING_FLIP,
+    TILTED_FLIP,
+    FlipManoeuvre,
+    SwingParams,
+    TiltedParams,
+    swing_flip,
+    tilted_flip,
+)
 from .inverse import PLAN_PERIOD, Demand, DemandEvaluator
 from .io import load_plan, save_plan
 from .planner import OBJECTIVES, Plan, PlanLimits, fastest, plan, square_path
@@ -13,9 +21,12 @@ __all__ = [
     "OBJECTIVES",
     "PLAN_PERIOD",
     "SWING_FLIP",
+    "TILTED_FLIP",
     "FlipManoeuvre",
     "SwingParams",
+    "TiltedParams",
     "swing_flip",
+    "tilted_flip",
     "Demand",
     "DemandEvaluator",
     "Plan",

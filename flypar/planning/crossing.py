@@ -241,6 +241,140 @@ class SwingFlip:
 
 
 @dataclass(frozen=True)
+class TiltedParams:
+    """The shape of a :class:`TiltedFlip` (lengths in m, angles in rad, times in s).
+
+    Over the flip τ = (t − start)/T runs from 0 to 1, s(τ) is the degree-9 rest-to-rest
+    profile and β_1, β_2 the planner's bumps on τ (zero with four derivatives at the ends).
+    """
+
+    duration: float = 3.9892
+    """T, the flip's length."""
+    tilt: float = math.radians(60.0)
+    """φ_c, link 1's angle when the links align: the bar's tilt from the horizontal."""
+    q21_bumps: tuple[float, float] = (-0.0016928, -0.11755)
+    """a_1, a_2: ``q21 = q21_0 + (2π − 2 q21_0) s + a_1 β_1 + a_2 β_2``."""
+    phi_bumps: tuple[float, float] = (-0.19629, 0.00036796)
+    """c_2, c_3: ``φ = φ_0 (1 − 2 s) + B β_1 + c_2 β_2 + c_3 β_1`` over ``phi_width``
+    centred on the flip; B is solved so that φ = φ_c at the crossing."""
+    phi_width: float = 0.54853
+    tool_shift: tuple[float, float] = (0.0, 0.0025471)
+    """(Δy, Δz): the tool's change of position over the flip (profile s)."""
+    y_bumps: tuple[float, float] = (0.0031446, 0.0013681)
+    z_bumps: tuple[float, float] = (0.0033097, -0.0059379)
+    """e_1, e_2 and f_1, f_2: β_1, β_2 on the tool's y and z."""
+    lift_width: float = 3.8285
+    """w_L: the width of the bump across the bar, centred on the crossing, whose height the
+    crossing condition fixes."""
+
+    def __post_init__(self) -> None:
+        for name in ("duration", "phi_width", "lift_width"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise InputError(f"TiltedParams.{name} must be a positive time (s), got {value!r}")
+        if not (-math.pi / 2 < self.tilt < math.pi / 2):
+            raise InputError(f"TiltedParams.tilt must lie in (−π/2, π/2) rad, got {self.tilt!r}")
+
+
+#: The tilted flip the search found from the start pose: open loop (exact rolls) its rotor
+#: forces stay within 1.93–10.03 N, its reversals below 0.73, its rolls within 39°, the
+#: drones 0.86 m apart across (their discs never stacked), everything above 0.98 m.
+TILTED_FLIP = TiltedParams()
+
+
+@dataclass(frozen=True)
+class TiltedFlip:
+    """From ``q_p`` to its mirror (φ → −φ, q21 → 2π − q21) in ``params.duration`` from
+    ``start``, crossing with the bar tilted by ``params.tilt``: there gravity's component
+    across the bar is g cos φ_c, not g, and the joints carry the rest, so the drones keep
+    thrust (docs/reconfiguration.md). ``tilt_bump`` (B) and ``lift`` (L, along the across
+    vector ``n_c = (−sin φ_c, cos φ_c)``) are solved by :func:`tilted_flip`."""
+
+    q_p: np.ndarray
+    params: TiltedParams
+    start: float = SQUARE_START
+    tilt_bump: float = 0.0
+    lift: float = 0.0
+    crossing: float = math.nan
+    """t_c (s), where q21 = π (q21 alone fixes it)."""
+
+    @property
+    def end(self) -> float:
+        return self.start + self.params.duration
+
+    @property
+    def moves(self) -> bool:
+        return True
+
+    @property
+    def crossing_time(self) -> float:
+        return self.crossing
+
+    def __call__(self, t: float):
+        position, rate, acceleration = self.evaluate([t])
+        return position[0], rate[0], acceleration[0]
+
+    def evaluate(self, t):
+        """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p, (y0, z0, phi0, q0) = self.params, self.q_p
+        T = p.duration
+        middle = self.start + 0.5 * T
+        profile = np.array(smooth_step(np.clip((t - self.start) / T, 0.0, 1.0)))
+        profile[1:] /= np.array([T, T**2])[:, None]
+        b1, b2 = (_centred_bump(k, t, middle, T) for k in (0, 1))
+        out = np.zeros((3, len(t), 4))
+        out[:, :, 3] = (2.0 * math.pi - 2.0 * q0) * profile + p.q21_bumps[0] * b1
+        out[:, :, 3] += p.q21_bumps[1] * b2
+        out[:, :, 2] = -2.0 * phi0 * profile + (self.tilt_bump * b1 + p.phi_bumps[0] * b2)
+        out[:, :, 2] += p.phi_bumps[1] * _centred_bump(0, t, middle, min(p.phi_width, T))
+        for k, (shift, (first, second)) in enumerate(
+            zip(p.tool_shift, (p.y_bumps, p.z_bumps), strict=True)
+        ):
+            out[:, :, k] = shift * profile + first * b1 + second * b2
+        if self.lift and math.isfinite(self.crossing):
+            across = (-math.sin(p.tilt), math.cos(p.tilt))
+            lift = self.lift * _centred_bump(0, t, self.crossing, p.lift_width)
+            out[:, :, 0] += across[0] * lift
+            out[:, :, 1] += across[1] * lift
+        out[0] += np.array([y0, z0, phi0, q0])
+        return out[0], out[1], out[2]
+
+
+def tilted_flip(
+    robot: Robot | None = None,
+    params: TiltedParams = TILTED_FLIP,
+    q_p: np.ndarray | None = None,
+    start: float = SQUARE_START,
+) -> TiltedFlip:
+    """The :class:`TiltedFlip` of ``params`` from ``q_p`` (default: the start pose, tool
+    below the drones): φ's bump B solved so that the bar is tilted by ``params.tilt`` when
+    the links align, then the lift across the bar so that the crossing condition holds
+    there (both are affine: Pinocchio's M_p, c_p and J_p at the crossing fix the lift)."""
+    robot = load_robot() if robot is None else robot
+    q_p = default_configuration()[[1, 2, 5, 6]] if q_p is None else as_vector(q_p, 4, "q_p")
+    if not (0.0 < q_p[3] < math.pi):
+        raise InputError(
+            f"a flip starts with the tool below the drones (0 < q21 < π), got q21 = {q_p[3]:g} rad"
+        )
+    flip = TiltedFlip(q_p, params, start)
+    times = crossing_times(flip)
+    if len(times) != 1:
+        raise InputError(f"the flip of {params} crosses the singularity {len(times)} times")
+    t_c = times[0]
+    if params.lift_width > 2.0 * min(t_c - flip.start, flip.end - t_c) + 1e-9:
+        raise InputError(
+            f"the lift's width {params.lift_width:g} s reaches beyond the flip about its "
+            f"crossing at {t_c:.3f} s"
+        )
+    b1 = float(_centred_bump(0, np.array([t_c]), flip.start + 0.5 * params.duration,
+                             params.duration)[0, 0])  # fmt: skip
+    phi = float(flip.evaluate([t_c])[0][0, 2])
+    flip = replace(flip, tilt_bump=(params.tilt - phi) / b1, crossing=t_c)
+    return replace(flip, lift=_solve_lift(robot, lambda lift: replace(flip, lift=lift), t_c))
+
+
+@dataclass(frozen=True)
 class FlipManoeuvre:
     """``flip`` to the other assembly mode, a hold of ``hold_time`` (s) there, and back along
     the flip reversed in time (the crossing condition and the rolls' condition are even in
@@ -249,7 +383,8 @@ class FlipManoeuvre:
     Its ``waypoints`` (3, 4) are the poses at rest: the start, the other mode's, the start.
     """
 
-    flip: SwingFlip
+    flip: object
+    """A flip from rest to rest (:class:`TiltedFlip`, :class:`SwingFlip`)."""
     hold_time: float = 2.0
 
     def __post_init__(self) -> None:
@@ -269,7 +404,7 @@ class FlipManoeuvre:
 
     @property
     def end(self) -> float:
-        return self.return_start + self.flip.params.duration
+        return self.return_start + (self.flip.end - self.flip.start)
 
     @property
     def moves(self) -> bool:
@@ -295,6 +430,106 @@ class FlipManoeuvre:
         position, rate, acceleration = self.flip.evaluate(tau)
         rate[back] *= -1.0
         return position, rate, acceleration
+
+
+@dataclass(frozen=True)
+class TrajectorySequence:
+    """Trajectories one after the other, each from rest to rest: ``parts[k]`` gives the
+    reference over [its start, the next one's start), the last one to the end and beyond,
+    the first one before its start. Its ``waypoints`` are the parts' poses at rest."""
+
+    parts: tuple
+
+    def __post_init__(self) -> None:
+        if not self.parts:
+            raise InputError("a trajectory sequence needs at least one part")
+        for first, second in zip(self.parts[:-1], self.parts[1:], strict=True):
+            if second.start < first.end - 1e-9:
+                raise InputError(
+                    f"the parts of a sequence must not overlap: one ends at {first.end:g} s, "
+                    f"the next starts at {second.start:g} s"
+                )
+
+    @property
+    def start(self) -> float:
+        return self.parts[0].start
+
+    @property
+    def end(self) -> float:
+        return self.parts[-1].end
+
+    @property
+    def moves(self) -> bool:
+        return True
+
+    @property
+    def waypoint_times(self) -> np.ndarray:
+        return np.array([p.start for p in self.parts] + [self.end])
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        return self.evaluate(self.waypoint_times)[0]
+
+    def __call__(self, t: float):
+        position, rate, acceleration = self.evaluate([t])
+        return position[0], rate[0], acceleration[0]
+
+    def evaluate(self, t):
+        """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        starts = np.array([p.start for p in self.parts])
+        which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(self.parts) - 1)
+        out = np.zeros((3, len(t), 4))
+        for k, part in enumerate(self.parts):
+            rows = which == k
+            if rows.any():
+                out[:, rows] = part.evaluate(t[rows])
+        return out[0], out[1], out[2]
+
+
+def build_flip(
+    robot: Robot | None, params, q_p: np.ndarray | None = None, start: float = SQUARE_START
+):
+    """The flip of ``params``: a :class:`TiltedFlip` of :class:`TiltedParams`, a
+    :class:`SwingFlip` of :class:`SwingParams`."""
+    if isinstance(params, TiltedParams):
+        return tilted_flip(robot, params, q_p, start)
+    if isinstance(params, SwingParams):
+        return swing_flip(robot, params, q_p, start)
+    raise InputError(
+        f"a flip's shape is a TiltedParams or a SwingParams, got {type(params).__name__}"
+    )
+
+
+def flip_then(
+    robot: Robot,
+    start_q_p: np.ndarray,
+    target_q_p: np.ndarray,
+    start: float,
+    duration: float,
+    params=None,
+    lower: float = 0.65,
+    lower_time: float = 1.5,
+) -> TrajectorySequence:
+    """From ``start_q_p`` (tool below the drones) to ``target_q_p`` in the other mode within
+    ``duration`` (s) from ``start`` (s), the ceiling push's reconfiguration: down by
+    ``lower`` (m) in ``lower_time`` (s), so that the flip swings the links clear of a
+    ceiling over the start pose; the flip of ``params`` (default :data:`TILTED_FLIP`:
+    :func:`build_flip`); then one rest-to-rest edge to the target in the time left."""
+    params = TILTED_FLIP if params is None else params
+    low = np.array(start_q_p, dtype=float) - np.array([0.0, lower, 0.0, 0.0])
+    down = Trajectory(np.array([start_q_p, low]), np.array([lower_time]), start)
+    flip = build_flip(robot, params, low, start + lower_time)
+    left = duration - lower_time - (flip.end - flip.start)
+    if not left > 0.0:
+        raise InputError(
+            f"the reconfiguration's {duration:g} s leave no time after the descent's "
+            f"{lower_time:g} s and the flip's {flip.end - flip.start:g} s: give a longer "
+            "PushPlan.reconfigure_time"
+        )
+    end_pose = flip.evaluate([flip.end])[0][0]
+    move = Trajectory(np.array([end_pose, target_q_p]), np.array([left]), flip.end)
+    return TrajectorySequence((down, flip, move))
 
 
 def _centred_bump(which: int, t: np.ndarray, middle: float, width: float) -> np.ndarray:
@@ -414,6 +649,13 @@ __all__ = [
     "Crossing",
     "FlipManoeuvre",
     "FlipTrajectory",
+    "TILTED_FLIP",
+    "TiltedFlip",
+    "TiltedParams",
+    "TrajectorySequence",
+    "build_flip",
+    "tilted_flip",
+    "flip_then",
     "SwingFlip",
     "SwingParams",
     "search_swing_flip",

@@ -257,7 +257,9 @@ class SimulationLoop:
                     failure = _out_of_bounds(k, q9, desired, options, self._planned_band(k))
                     if failure is not None:
                         return failure
-            rolls = {} if loop.rolls is None else {"rolls": loop.rolls[k]}
+            rolls = {}  # a push's exact rolls: its reconfiguration's (the flip), until the approach
+            if loop.rolls is not None and (loop.task is None or t < loop.task.approach_start):
+                rolls["rolls"] = loop.rolls[k]
             if loop.crossing is not None:
                 rolls["crossing"] = loop.crossing[k]
             if offboard is None:

@@ -14,7 +14,7 @@ from ..world.contact import Wall
 from ..world.disturbances import Disturbances
 from ..world.sensors import ENCODER_COUNTS
 
-SCENARIOS = ("stabilise", "square", "push", "flip")
+SCENARIOS = ("stabilise", "square", "push", "flip", "ceiling")
 #: The plants a run can fly on: flypar's (Pinocchio's constrained dynamics) or MuJoCo's.
 PLANTS = ("pinocchio", "mujoco")
 _ALIASES = {"stabilize": "stabilise"}

@@ -23,7 +23,9 @@ plugs in where flypar's stands: a controller (``Vehicle(controller=...)``,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields, replace
+from functools import partial
 from pathlib import Path
 from typing import ClassVar
 
@@ -49,7 +51,15 @@ from ..engine import (
 )
 from ..engine import available as engine_available  # the kernel is built (pre-run tables)
 from ..errors import InputError
-from ..planning.crossing import SWING_FLIP, FlipManoeuvre, SwingParams, swing_flip
+from ..planning.crossing import (
+    TILTED_FLIP,
+    FlipManoeuvre,
+    SwingParams,
+    TiltedParams,
+    build_flip,
+    crossing_times,
+    flip_then,
+)
 from ..robot.dynamics import tick_terms
 from ..robot.model import Q_P, default_configuration
 from ..robot.params import RobotParams
@@ -272,26 +282,27 @@ class Flip(Task):
     """Reconfiguration (docs/reconfiguration.md): stabilise for 3 s, swing the chain
     through the Type-2 singularity to the other assembly mode (the tool above the drones),
     hold it for ``hold_time`` (s), swing back along the same flip reversed, and hold the
-    start pose for :data:`FLIP_TAIL` s. ``shape``: the swing's
-    (:class:`~flypar.planning.crossing.SwingParams`; its height bump is solved from the
-    crossing condition for the controller's model)."""
+    start pose for :data:`FLIP_TAIL` s. ``shape``: the flip's
+    (:class:`~flypar.planning.crossing.TiltedParams`, the default: the bar tilted at the
+    crossing; or :class:`~flypar.planning.crossing.SwingParams`), its lift solved from the
+    crossing condition for the controller's model."""
 
     hold_time: float = 2.0
-    shape: SwingParams = SWING_FLIP
+    shape: TiltedParams | SwingParams = TILTED_FLIP
 
     scenario: ClassVar[str] = "flip"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_seconds("hold_time", self.hold_time)
-        if not isinstance(self.shape, SwingParams):
+        if not isinstance(self.shape, TiltedParams | SwingParams):
             raise InputError(
-                f"shape must be a flypar.planning.SwingParams, got {type(self.shape).__name__}"
+                "shape must be a flypar.planning.TiltedParams or SwingParams, got "
+                f"{type(self.shape).__name__}"
             )
 
     def desired(self, start_q_p: np.ndarray, robot: Robot | None = None) -> FlipManoeuvre:
-        flip = swing_flip(robot, self.shape, start_q_p, SQUARE_START)
-        return FlipManoeuvre(flip, self.hold_time)
+        return FlipManoeuvre(build_flip(robot, self.shape, start_q_p, SQUARE_START), self.hold_time)
 
     def planned_duration(self, trajectory) -> float:
         """:attr:`duration`, or the return's end and :data:`FLIP_TAIL` s more."""
@@ -300,6 +311,8 @@ class Flip(Task):
         return trajectory.end + FLIP_TAIL
 
 
+#: ωn (rad/s) of the lateral loop of a push with the tool above the drones (a ceiling).
+CEILING_LATERAL = 1.0
 #: How long (s) the flip scenario holds the start pose after the return.
 FLIP_TAIL = 2.0
 
@@ -358,8 +371,15 @@ class Push(Task):
             raise InputError(f"plan must be a flypar.PushPlan, got {type(self.plan).__name__}")
 
     def default_controller(self) -> ControllerSettings:
-        """At the robot's limits: a drone beyond them keeps its attitude (``keep_torques``)."""
-        return ControllerSettings(keep_torques=True)
+        """At the robot's limits: a drone beyond them keeps its attitude (``keep_torques``).
+        A push that flips the chain first (a ceiling) clips its rotors instead, and its
+        lateral loop runs at :data:`CEILING_LATERAL` (docs/reconfiguration.md, measured):
+        a drone that gives up thrust for its torques through the flip loses the chain, and
+        with the tool above the CoM the paper's 2 rad/s rings with the pitch against the
+        ceiling's friction."""
+        if math.sin(self.plan.q21) > 0.0:
+            return ControllerSettings(keep_torques=True)
+        return ControllerSettings(gains=Gains(lateral=CEILING_LATERAL))
 
     def planned_duration(self, trajectory=None) -> float:
         """The longest the run may take (s): it ends after the plan's tail."""
@@ -462,7 +482,9 @@ class Run:
         """The trajectory (and the push's task), and the options as the run uses them."""
         task, push_task = self.task, None
         if isinstance(task, Push):
-            push_task = PushTask(task.plan, walls[0], start_q_p, self.sensors.force_sensor)
+            flips = math.sin(task.plan.q21) < 0.0 < math.sin(start_q_p[3])  # to the other mode
+            builder = partial(flip_then, robot) if flips else None
+            push_task = PushTask(task.plan, walls[0], start_q_p, self.sensors.force_sensor, builder)
             trajectory = push_task.reconfigure
         else:
             trajectory = task.desired(start_q_p, robot)
@@ -616,7 +638,7 @@ class Run:
         )
         parts.offboard = computer
         n = int(round(options.duration / options.dt))
-        if push_task is None:  # the reference's tables, read by both engines
+        if push_task is None or crossing_times(push_task.reconfigure):  # read by both engines
             parts.rolls, parts.crossing = self._tables(robot, controller, trajectory, n, options.dt)
         sensing = self.sensors
         if sensing.mocap_rate is not None:  # the motion capture's samples, taken and received

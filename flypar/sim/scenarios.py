@@ -18,7 +18,7 @@ from types import SimpleNamespace
 from ..control.cascade import ControllerSettings, Gains
 from ..control.custom import is_custom
 from ..control.estimator import EstimatorSettings
-from ..control.interaction import PushPlan, push_wall
+from ..control.interaction import PushPlan, ceiling_plan, ceiling_wall, faces_down, push_wall
 from ..control.offboard import Offboard
 from ..control.trajectory import Trajectory
 from ..errors import InputError
@@ -77,9 +77,12 @@ def simulate(
 
     Parameters
     ----------
-    scenario : {"square", "stabilise", "push", "flip"} (alias "stabilize")
+    scenario : {"square", "stabilise", "push", "flip", "ceiling"} (alias "stabilize")
         ``"flip"``: through the Type-2 singularity to the other assembly mode and back
-        (:class:`~flypar.sim.parts.Flip`, docs/reconfiguration.md).
+        (:class:`~flypar.sim.parts.Flip`, docs/reconfiguration.md). ``"ceiling"``: the push
+        on a ceiling (:func:`~flypar.control.interaction.ceiling_wall`) that only the tool
+        above the drones reaches: the push flips there first; so does any push on a wall
+        that faces down (:func:`~flypar.control.interaction.ceiling_plan`).
     params : RobotParams, TOML path or None
         The robot (the project's defaults, docs/model.md, when ``None``).
     t_e : float
@@ -254,6 +257,9 @@ def _keywords(scenario: str, options: dict) -> SimpleNamespace:
     o.scenario = _ALIASES.get(o.scenario, o.scenario)
     if o.scenario not in SCENARIOS:
         raise InputError(f"unknown scenario {o.scenario!r}; choose one of {SCENARIOS}")
+    if o.scenario == "ceiling":  # the push, on a ceiling by default
+        o.scenario = "push"
+        o.environment = ceiling_wall() if o.environment is None else o.environment
     return o
 
 
@@ -262,7 +268,9 @@ def _task(o: SimpleNamespace) -> Task:
     if o.scenario == "push":
         if o.trajectory is not None:
             raise InputError("the push scenario plans its own motion: give push=, not trajectory=")
-        plan = o.push or PushPlan()
+        walls = check_walls(o.environment)
+        ceiling = bool(walls) and faces_down(walls[0])  # the tool must be above the drones
+        plan = o.push or (ceiling_plan() if ceiling else PushPlan())
         if o.force is not None:
             plan = replace(plan, force=o.force)
         return Push(plan=plan, duration=o.duration, window=o.window)

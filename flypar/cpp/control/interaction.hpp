@@ -59,6 +59,7 @@ class PushTask {
   const Wall& wall() const { return wall_; }
   const Vec3& n_in() const { return n_in_; }
   bool touched() const { return touched_; }
+  double approach_start() const { return approach_start_; }
   const Vec3& touch() const { return touch_; }
 
  private:

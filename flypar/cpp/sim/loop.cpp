@@ -157,13 +157,15 @@ bool Loop::tick(int k) {
   }
   rate_ = rate;
   acceleration_ = acceleration;
-  Vec6 rolls;
-  if (in_.rolls != nullptr) rolls = row<6>(in_.rolls, k);
+  Vec6 rolls;  // a push's exact rolls: those of its reconfiguration (the flip), until the approach
+  const bool use_rolls =
+      in_.rolls != nullptr && (task_ == nullptr || k * in_.dt < task_->approach_start());
+  if (use_rolls) rolls = row<6>(in_.rolls, k);
   Vec5 crossing;
   if (in_.crossing != nullptr) crossing = row<5>(in_.crossing, k);
   cascade_.step(estimator_.q, estimator_.v, desired, rate, acceleration, b,
                 in_force_control ? &contact : nullptr, tool_force, out_,
-                in_.rolls != nullptr ? &rolls : nullptr,
+                use_rolls ? &rolls : nullptr,
                 in_.crossing != nullptr ? &crossing : nullptr);
   predicted_ = out_.predicted_acceleration;
   has_predicted_ = true;
