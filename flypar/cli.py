@@ -341,7 +341,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .sim.output import prepare_folder
 
     scenario = {"stabilize": "stabilise"}.get(args.command, args.command)
-    (params, plant_params), gains = _robot_and_plant(args), _load_gains(args)
+    (params, plant_params) = _robot_and_plant(args)
+    gains = _load_gains(args) if (args.gains or args.gain) else None  # None: the task's own
     disturbances = _disturbances(args)
     extra = {}
     if scenario == "square":  # the others have no --te
@@ -354,8 +355,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     sensors = _sensors(args)
     if sensors is not None:
         extra["sensors"] = sensors
-    if scenario == "push":
-        extra.update(_push_options(args))
+    if scenario in ("push", "ceiling"):
+        extra.update(_push_options(args, ceiling=scenario == "ceiling"))
     elif args.out_of_plane:  # its controller (with the gains asked for) and estimator
         from .control.presets import out_of_plane_settings
 
@@ -503,11 +504,12 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _push_options(args: argparse.Namespace) -> dict:
-    """simulate()'s push options from the push command's flags."""
-    from .control.interaction import push_wall
+def _push_options(args: argparse.Namespace, ceiling: bool = False) -> dict:
+    """simulate()'s push options from the push command's flags (the wall's block, or the
+    ceiling's)."""
+    from .control.interaction import ceiling_wall, push_wall
 
-    wall = push_wall(
+    wall = (ceiling_wall if ceiling else push_wall)(
         stiffness=args.wall_stiffness, damping=args.wall_damping, friction=args.friction
     )
     return {"environment": [wall], "force": args.force, "mode": args.mode}
@@ -726,6 +728,7 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
         "stabilise": "6",
         "square": "3 + 4 te + 1",
         "push": "until 1 s after the back-off",
+        "ceiling": "until 1 s after the back-off",
         "flip": "until 2 s after the return",
     }[scenario]
     parser.add_argument(
@@ -737,7 +740,7 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     parser.add_argument(
         "--no-perturbation-compensation", action="store_true", help="switch eq. (29) off"
     )
-    if scenario != "push":  # the push flies its own controller (it keeps torques)
+    if scenario not in ("push", "ceiling"):  # the push flies its own controller
         _add_out_of_plane_flag(parser)
     parser.add_argument(
         "--out",
@@ -1026,6 +1029,14 @@ def _add_run_commands(command) -> None:
         ),
         "flip",
     )
+    p = command(
+        "ceiling",
+        _cmd_run,
+        "flip the tool above the drones, then press it on a ceiling at 2.8 m and slide it "
+        "along (docs/reconfiguration.md)",
+    )
+    _add_run_flags(p, "ceiling")
+    _add_push_flags(p)
 
 
 def _add_plan_flag(parser: argparse.ArgumentParser) -> None:

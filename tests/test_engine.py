@@ -272,6 +272,7 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
             "encoder_counts": None,
             "plant_params": flypar.RobotParams(effector_mass=0.6),
         },
+        {"scenario": "flip", "duration": 6.6, "encoder_counts": None},
     ],
     ids=[
         "stabilise",
@@ -282,6 +283,7 @@ def test_with_encoders_the_engines_agree_until_a_count_flips():
         "lag-led",
         "lateral-disturbance",
         "heavier",
+        "flip-through-the-crossing",
     ],
 )
 def test_runs_equal_the_reference(options):
@@ -331,6 +333,27 @@ def test_the_push_equals_the_reference(options):
     assert compiled.summary["normal_force_error_N"]["rms"] == pytest.approx(
         reference.summary["normal_force_error_N"]["rms"], rel=1e-6
     )
+
+
+def test_the_ceiling_push_equals_the_reference():
+    """The push on a ceiling: the flip with its crossing table and exact rolls until the
+    approach, then the push's task, in the kernel as in the reference."""
+    from dataclasses import replace
+
+    from flypar.control.interaction import ceiling_plan
+
+    options = {
+        "encoder_counts": None,
+        "push": replace(ceiling_plan(), slide_time=1.0, hold_time=0.3),
+    }
+    compiled = flypar.simulate("ceiling", engine="compiled", **options)
+    reference = flypar.simulate("ceiling", engine="python", **options)
+    assert compiled.summary["crossings"]["times_s"] == pytest.approx(
+        reference.summary["crossings"]["times_s"], abs=1e-12
+    )
+    assert compiled.phases == pytest.approx(reference.phases, abs=1e-12)
+    assert np.abs(compiled.effector_error - reference.effector_error).max() < 1e-6
+    assert np.abs(compiled.contact_force - reference.contact_force).max() < 1e-6
 
 
 def test_a_push_that_finds_no_wall_stops_as_in_the_reference():

@@ -218,3 +218,117 @@ def test_one_tick_through_a_crossing_equals_the_reference(robot, rng, swing):
             error = np.abs(getattr(c, name) - getattr(a, name)).max()
             assert error < 1e-9 * (1.0 + np.abs(getattr(a, name)).max()), (k, name)
         assert np.abs(a.chain_forces).max() < 60.0, k  # bounded where J_p⁻ᵀ is not
+
+
+# -- the flip and the ceiling push, flown ----------------------------------------------------
+def test_the_tilted_flip_keeps_a_margin_to_the_rotor_limits_open_loop(robot):
+    """The bar crosses tilted by 75°: the condition asks the tool to fall across it at
+    g cos 75° only, and the drones keep their thrust. Its open-loop inverse (exact rolls,
+    1 ms) keeps every rotor 2 N inside its limits, the rolls small and existing, the drones'
+    discs apart across (never stacked) and everything well above the ground."""
+    from flypar.control.rolls import roll_reversals
+    from flypar.planning.crossing import tilted_flip
+    from flypar.planning.inverse import DemandEvaluator
+
+    flip = tilted_flip(robot)
+    (crossing,) = crossings(robot, flip)
+    c = crossing.condition
+    assert abs(c.force) < 1e-9
+    g, tilt = robot.params.gravity, flip.params.tilt
+    assert c.tool_acceleration == pytest.approx(-g * math.cos(tilt), rel=0.05)  # −2.5 m/s²
+    demand = DemandEvaluator(robot)(flip, t=np.arange(flip.start, flip.end, 1e-3) + 3.7e-4)
+    forces = demand.rotor_forces
+    assert 2.0 <= forces.min() and forces.max() <= 10.0
+    assert demand.rolls.converged and np.degrees(np.abs(demand.rolls.roll).max()) < 25.0
+    assert max(turn.ratio for turn in roll_reversals(robot, demand.rolls)) < 0.7  # 0.63
+    drones = [np.array([robot.joint_positions(q)[k] for q in demand.q9[::5]]) for k in ("G1", "G2")]
+    assert np.abs(drones[0][:, 1] - drones[1][:, 1]).min() > 2.0 * robot.params.arm_length
+    assert min(drones[0][:, 2].min(), drones[1][:, 2].min(), demand.q9[:, 2].min()) > 0.9
+    ends = flip.evaluate(np.array([flip.start, flip.end]))
+    np.testing.assert_allclose(ends[1], 0.0, atol=1e-12)  # from rest to rest
+    np.testing.assert_allclose(ends[0][1, 2:], mirrored(ends[0][0])[2:])
+
+
+@pytest.fixture(scope="module")
+def flips():
+    """The flip scenario, noise ±1e-3, seeds 0–4 (compiled)."""
+    return [flypar.simulate("flip", seed=seed) for seed in range(5)]
+
+
+def test_the_flip_goes_through_the_other_mode_and_back(flips):
+    """Both crossings flown: bounded through each, the other mode held, the start mode at
+    the end (targets: ≤ 20 mm within ±0.1 s of a crossing, ≤ 5 mm elsewhere)."""
+    for result in flips:
+        crossed = result.summary["crossings"]
+        assert len(crossed["times_s"]) == 2 and crossed["mode_at_end"] == 1
+        assert crossed["effector_error_near_mm"]["max"] < 2.0  # 1.0–1.3 mm
+        assert crossed["effector_error_outside_mm"]["rms"] < 1.5  # 0.4–1.1 mm
+        assert crossed["effector_error_outside_mm"]["max"] < 5.0
+        held = (result.t > crossed["times_s"][0] + 1.5) & (result.t < crossed["times_s"][1] - 1.5)
+        assert held.any() and np.all(np.sin(result.q[held, 6]) < -0.5)  # the tool above
+        np.testing.assert_allclose(result.q[-1, [1, 2, 5, 6]], result.q_p_desired[-1], atol=2e-3)
+
+
+def test_the_flip_completes_with_a_tool_heavier_than_the_model(robot):
+    for seed in range(5):
+        result = flypar.simulate(
+            "flip", seed=seed, plant_params=flypar.RobotParams(effector_mass=0.55)
+        )
+        crossed = result.summary["crossings"]
+        assert crossed["mode_at_end"] == 1 and crossed["effector_error_outside_mm"]["rms"] < 5.0
+
+
+def test_the_ceiling_push_flips_on_its_own_and_slides(robot):
+    """A ceiling at 2.8 m over the robot: only the tool above the drones reaches it, so the
+    push flips first, then presses 2 N and slides 0.2 m along it."""
+    for seed in range(5):
+        result = flypar.simulate("ceiling", seed=seed)
+        s = result.summary
+        assert len(s["crossings"]["times_s"]) == 1
+        assert s["contact_losses"]["count"] == 0
+        assert s["normal_force_error_N"]["rms"] < 0.15  # 0.025–0.031 N
+        along = math.hypot(s["tangential_error_mm"]["rms"], s["lateral_x_mm"]["rms"])
+        assert along < 2.0  # 0.2–0.4 mm: y along the slide and x
+        assert np.sin(result.q[-1, 6]) < -0.5  # it stays in the other mode
+
+
+def test_the_flip_and_the_ceiling_refuse_what_they_cannot_do(robot):
+    from flypar.planning.crossing import TiltedParams, tilted_flip
+
+    with pytest.raises(flypar.InputError, match="tool below the drones"):
+        tilted_flip(robot, q_p=np.array([0.0, 1.5, -1.0, 4.0]))
+    with pytest.raises(flypar.InputError, match="tilt must lie in"):
+        TiltedParams(tilt=2.0)
+    with pytest.raises(flypar.InputError, match="hold_time must be a positive"):
+        flypar.Flip(hold_time=0.0)
+    short = flypar.PushPlan(phi=math.radians(-60.0), q21=math.radians(300.0), reconfigure_time=3.0)
+    with pytest.raises(flypar.InputError, match="leave no time after"):
+        flypar.simulate("ceiling", push=short)
+
+
+def test_flypar_flip_and_ceiling_write_the_run(tmp_path, capsys):
+    from flypar.cli import main
+
+    out = tmp_path / "flip"
+    assert main(["flip", "--duration", "7", "--out", str(out), "--no-replay"]) == 0
+    text = capsys.readouterr().out
+    assert "crossings of q21 = π" in text and "at 6.00" in text
+    assert (out / "fig10_flip.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    ceiling = tmp_path / "ceiling"
+    assert main(["ceiling", "--duration", "9", "--out", str(ceiling), "--no-replay"]) == 0
+    assert "gains.lateral = 1.0" in capsys.readouterr().out  # the ceiling push's own loop
+    with pytest.raises(SystemExit) as info:
+        main(["ceiling", "--force", "-1", "--out", str(tmp_path / "bad")])
+    assert info.value.code == 2 and "usage: flypar ceiling" in capsys.readouterr().err
+
+
+def test_the_flip_search_keeps_the_default_flip_and_its_margins(robot):
+    """TILTED_FLIP is where the search ends: a few more evaluations do not lose margin."""
+    from flypar.planning.crossing import FLIP_LIMITS, flip_margins, search_tilted_flip, tilted_flip
+
+    margins = flip_margins(robot, tilted_flip(robot))
+    assert margins.rotor == pytest.approx(2.31, abs=0.01) and margins.converged
+    assert margins.reversal < FLIP_LIMITS["reversal"] and margins.roll < FLIP_LIMITS["roll"]
+    assert margins.across > FLIP_LIMITS["across"] and margins.height > FLIP_LIMITS["height"]
+    flip, found = search_tilted_flip(robot, max_evaluations=15)
+    assert found.rotor >= margins.rotor - 1e-9 and flip.params.duration <= 6.0

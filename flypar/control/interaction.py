@@ -96,7 +96,7 @@ def ceiling_plan(force: float = 2.0) -> PushPlan:
     start pose, φ = −60°, q21 = 300°: the tool above the drones), climbs to the ceiling
     within ``reconfigure_time``, presses ``force`` (N) and slides 0.2 m along it."""
     return PushPlan(
-        force=force, phi=math.radians(-60.0), q21=math.radians(300.0), reconfigure_time=8.5
+        force=force, phi=math.radians(-60.0), q21=math.radians(300.0), reconfigure_time=12.0
     )
 
 

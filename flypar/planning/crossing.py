@@ -248,22 +248,22 @@ class TiltedParams:
     profile and β_1, β_2 the planner's bumps on τ (zero with four derivatives at the ends).
     """
 
-    duration: float = 3.9892
+    duration: float = 5.9999
     """T, the flip's length."""
-    tilt: float = math.radians(60.0)
+    tilt: float = math.radians(75.0)
     """φ_c, link 1's angle when the links align: the bar's tilt from the horizontal."""
-    q21_bumps: tuple[float, float] = (-0.0016928, -0.11755)
+    q21_bumps: tuple[float, float] = (-0.0035185, -0.28194)
     """a_1, a_2: ``q21 = q21_0 + (2π − 2 q21_0) s + a_1 β_1 + a_2 β_2``."""
-    phi_bumps: tuple[float, float] = (-0.19629, 0.00036796)
+    phi_bumps: tuple[float, float] = (0.22030, 2.2430e-06)
     """c_2, c_3: ``φ = φ_0 (1 − 2 s) + B β_1 + c_2 β_2 + c_3 β_1`` over ``phi_width``
     centred on the flip; B is solved so that φ = φ_c at the crossing."""
-    phi_width: float = 0.54853
-    tool_shift: tuple[float, float] = (0.0, 0.0025471)
+    phi_width: float = 0.11406
+    tool_shift: tuple[float, float] = (0.0, 0.010329)
     """(Δy, Δz): the tool's change of position over the flip (profile s)."""
-    y_bumps: tuple[float, float] = (0.0031446, 0.0013681)
-    z_bumps: tuple[float, float] = (0.0033097, -0.0059379)
+    y_bumps: tuple[float, float] = (0.0070787, 0.0042726)
+    z_bumps: tuple[float, float] = (-0.00075195, -0.0050111)
     """e_1, e_2 and f_1, f_2: β_1, β_2 on the tool's y and z."""
-    lift_width: float = 3.8285
+    lift_width: float = 3.9431
     """w_L: the width of the bump across the bar, centred on the crossing, whose height the
     crossing condition fixes."""
 
@@ -276,9 +276,10 @@ class TiltedParams:
             raise InputError(f"TiltedParams.tilt must lie in (−π/2, π/2) rad, got {self.tilt!r}")
 
 
-#: The tilted flip the search found from the start pose: open loop (exact rolls) its rotor
-#: forces stay within 1.93–10.03 N, its reversals below 0.73, its rolls within 39°, the
-#: drones 0.86 m apart across (their discs never stacked), everything above 0.98 m.
+#: The tilted flip the search found from the start pose (Nelder–Mead on the margin to the
+#: rotor limits, tilts of 45–80° tried): open loop (exact rolls) its rotor forces stay
+#: within 2.01–9.65 N, its reversals below 0.65, its rolls within 27°, the drones 0.64 m
+#: apart across (their discs never stacked), everything above 0.96 m.
 TILTED_FLIP = TiltedParams()
 
 
@@ -372,6 +373,103 @@ def tilted_flip(
     phi = float(flip.evaluate([t_c])[0][0, 2])
     flip = replace(flip, tilt_bump=(params.tilt - phi) / b1, crossing=t_c)
     return replace(flip, lift=_solve_lift(robot, lambda lift: replace(flip, lift=lift), t_c))
+
+
+@dataclass(frozen=True)
+class FlipMargins:
+    """How far a flip's open-loop inverse (exact rolls) keeps from the drones' limits.
+
+    Attributes: ``rotor`` the smallest distance (N) of any rotor force to 0 or 12 N;
+    ``reversal`` the largest smooth reversal ratio (:mod:`flypar.control.rolls`, feasible
+    below 1); ``roll`` the largest |roll| (rad); ``across`` the smallest horizontal distance
+    (m) between the drones' CoMs (their discs stack below 2 L); ``height`` the lowest point
+    (m) of the tool and the drones' CoMs; ``converged`` whether the rolls exist."""
+
+    rotor: float
+    reversal: float
+    roll: float
+    across: float
+    height: float
+    converged: bool
+
+
+def flip_margins(robot: Robot, flip, dt: float = 4e-3, evaluator=None) -> FlipMargins:
+    """The :class:`FlipMargins` of ``flip``, sampled every ``dt`` (s) off its crossing."""
+    from .inverse import DemandEvaluator
+
+    evaluator = DemandEvaluator(robot) if evaluator is None else evaluator
+    d = evaluator(flip, t=np.arange(flip.start, flip.end, dt) + 0.37 * dt)
+    p = robot.params
+    f = d.rotor_forces
+    drones = [np.array([robot.joint_positions(q)[k] for q in d.q9[::5]]) for k in ("G1", "G2")]
+    return FlipMargins(
+        rotor=float(min(f.min() - p.rotor_force_min, p.rotor_force_max - f.max())),
+        reversal=float(smooth_reversal_ratio(robot, d.rolls, 1.0).max()),
+        roll=float(np.abs(d.rolls.roll).max()),
+        across=float(np.abs(drones[0][:, 1] - drones[1][:, 1]).min()),
+        height=float(min(d.q9[:, 2].min(), drones[0][:, 2].min(), drones[1][:, 2].min())),
+        converged=bool(d.rolls.converged),
+    )
+
+
+#: What :func:`search_tilted_flip` asks of a flip besides its rotor margin: the smooth
+#: reversal ratio, the rolls (rad), the drones' distance across (m), the lowest point (m).
+FLIP_LIMITS = {"reversal": 0.85, "roll": math.radians(40.0), "across": 0.55, "height": 0.5}
+
+
+def search_tilted_flip(
+    robot: Robot | None = None,
+    start: TiltedParams = TILTED_FLIP,
+    max_evaluations: int = 1500,
+    target: float = 3.5,
+    longest: float = 6.0,
+) -> tuple[TiltedFlip, FlipMargins]:
+    """Nelder–Mead on a :class:`TiltedParams` from ``start`` (its tilt kept) for the widest
+    rotor margin up to ``target`` (N), within :data:`FLIP_LIMITS` (penalties) and at most
+    ``longest`` (s) long; returns the best flip and its margins. :data:`TILTED_FLIP` is
+    where it ends from its own 4 s, 75° predecessor (the margin grows with the flip's
+    length up to the bound: docs/reconfiguration.md)."""
+    from scipy import optimize
+
+    from .inverse import DemandEvaluator
+
+    robot = load_robot() if robot is None else robot
+    evaluator = DemandEvaluator(robot)
+    best: list = [math.inf, None, None]
+
+    def params_of(x: np.ndarray) -> TiltedParams:
+        return TiltedParams(float(x[0]), start.tilt, (x[1], x[2]), (x[3], x[4]), float(x[5]),
+                            (0.0, x[6]), (x[7], x[8]), (x[9], x[10]), float(x[11]))  # fmt: skip
+
+    def cost(x: np.ndarray) -> float:
+        if not (0.5 < x[0] <= longest and 0.05 < x[5] <= x[0] and 0.05 < x[11] <= x[0]):
+            return 1e3
+        try:
+            flip = tilted_flip(robot, params_of(x), start=1.0)
+            m = flip_margins(robot, flip, evaluator=evaluator)
+        except FlyparError:
+            return 1e3
+        lim = FLIP_LIMITS
+        penalty = (
+            5.0 * max(m.reversal - lim["reversal"], 0.0)
+            + 5.0 * max(m.roll - lim["roll"], 0.0)
+            + 10.0 * max(lim["across"] - m.across, 0.0)
+            + 10.0 * max(lim["height"] - m.height, 0.0)
+            + (0.0 if m.converged else 5.0)
+        )
+        value = -min(m.rotor, target) + 5.0 * penalty
+        if value < best[0]:
+            best[:] = [value, x.copy(), m]
+        return value
+
+    p = start
+    x0 = np.array([p.duration, *p.q21_bumps, *p.phi_bumps, p.phi_width, p.tool_shift[1],
+                   *p.y_bumps, *p.z_bumps, p.lift_width])  # fmt: skip
+    options = {"maxfev": max_evaluations, "adaptive": True, "fatol": 1e-6}
+    optimize.minimize(cost, x0, method="Nelder-Mead", options=options)
+    if best[1] is None:
+        raise InputError(f"no flip near {start} could be built")
+    return tilted_flip(robot, params_of(best[1])), best[2]
 
 
 @dataclass(frozen=True)
@@ -509,7 +607,7 @@ def flip_then(
     duration: float,
     params=None,
     lower: float = 0.65,
-    lower_time: float = 1.5,
+    lower_time: float = 2.5,
 ) -> TrajectorySequence:
     """From ``start_q_p`` (tool below the drones) to ``target_q_p`` in the other mode within
     ``duration`` (s) from ``start`` (s), the ceiling push's reconfiguration: down by
@@ -648,12 +746,16 @@ __all__ = [
     "SWING_FLIP",
     "Crossing",
     "FlipManoeuvre",
+    "FLIP_LIMITS",
+    "FlipMargins",
     "FlipTrajectory",
     "TILTED_FLIP",
     "TiltedFlip",
     "TiltedParams",
     "TrajectorySequence",
     "build_flip",
+    "flip_margins",
+    "search_tilted_flip",
     "tilted_flip",
     "flip_then",
     "SwingFlip",

@@ -345,8 +345,9 @@ def check_clearance(robot: Robot, poses, walls, tool_force_normal=None) -> dict[
 
     ``poses`` are (t, q_p (4,), F) triples: at each the drones sit at the rolls of
     the static hover that holds q_p while the tool pushes with F (N) along
-    ``tool_force_normal`` (3,) (the wall pushing back); in the singular band, which
-    only a planned crossing goes through and no hover holds, level. Returns the
+    ``tool_force_normal`` (3,) (the wall pushing back); near the singular band (|sin q21|
+    below twice its threshold), which only a planned crossing goes through and where no
+    hover holds, level. Returns the
     smallest clearance (m) of each body over the motion.
 
     Raises
@@ -360,7 +361,7 @@ def check_clearance(robot: Robot, poses, walls, tool_force_normal=None) -> dict[
     smallest: dict[str, float] = {}
     for t, q_p, force in poses:
         push = None if tool_force_normal is None or force == 0.0 else force * tool_force_normal
-        if abs(math.sin(q_p[3])) < SINGULARITY_THRESHOLD:  # crossing: the drones level
+        if abs(math.sin(q_p[3])) < 2.0 * SINGULARITY_THRESHOLD:  # crossing: no hover, level
             q9 = np.zeros(9)
             q9[list(Q_P)] = q_p
         else:

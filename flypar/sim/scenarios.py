@@ -299,9 +299,10 @@ def _vehicle(o: SimpleNamespace, task: Task) -> Vehicle:
         offboard = Offboard() if offboard else None
     if is_custom(o.controller):
         return Vehicle(o.params, o.controller, estimator, o.robot, offboard)
+    default = task.default_controller()
     settings = o.controller or replace(
-        task.default_controller(),
-        gains=o.gains or Gains(),
+        default,
+        gains=o.gains or default.gains,
         perturbation_compensation=o.perturbation_compensation,
         dt=SimulationOptions.dt,
     )
