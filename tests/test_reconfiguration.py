@@ -266,7 +266,13 @@ def test_the_flip_goes_through_the_other_mode_and_back(flips):
         assert crossed["effector_error_outside_mm"]["max"] < 5.0
         held = (result.t > crossed["times_s"][0] + 1.5) & (result.t < crossed["times_s"][1] - 1.5)
         assert held.any() and np.all(np.sin(result.q[held, 6]) < -0.5)  # the tool above
-        np.testing.assert_allclose(result.q[-1, [1, 2, 5, 6]], result.q_p_desired[-1], atol=2e-3)
+        np.testing.assert_allclose(result.q[-1, [1, 2, 5, 6]], result.q_p_desired[-1], atol=1e-3)
+    # the rotor commands after 50 ms: within 0–12 N for seeds 1–3, dips of 0.15 and 0.06 N
+    # below 0 on 3 and 2 ticks for seeds 0 and 4 (docs/reconfiguration.md: what limits them)
+    commands = [r.rotor_forces_commanded[r.t > 0.05] for r in flips]
+    assert all(c.max() < 11.0 for c in commands)
+    assert sum(bool(c.min() >= -1e-9) for c in commands) >= 3
+    assert min(c.min() for c in commands) > -0.2
 
 
 def test_the_flip_completes_with_a_tool_heavier_than_the_model(robot):

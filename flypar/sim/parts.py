@@ -301,6 +301,11 @@ class Flip(Task):
                 f"{type(self.shape).__name__}"
             )
 
+    def default_controller(self) -> ControllerSettings:
+        """The paper's cascade, with a drone short of rotor force giving up its yaw moment
+        first (``yaw_gives_way``): the flip needs the drones' thrust and roll, not yaw."""
+        return ControllerSettings(yaw_gives_way=True)
+
     def desired(self, start_q_p: np.ndarray, robot: Robot | None = None) -> FlipManoeuvre:
         return FlipManoeuvre(build_flip(robot, self.shape, start_q_p, SQUARE_START), self.hold_time)
 
@@ -376,10 +381,11 @@ class Push(Task):
         lateral loop runs at :data:`CEILING_LATERAL` (docs/reconfiguration.md, measured):
         a drone that gives up thrust for its torques through the flip loses the chain, and
         with the tool above the CoM the paper's 2 rad/s rings with the pitch against the
-        ceiling's friction."""
+        ceiling's friction. As in the flip, a drone short of rotor force gives up its yaw
+        moment first (``yaw_gives_way``)."""
         if math.sin(self.plan.q21) > 0.0:
             return ControllerSettings(keep_torques=True)
-        return ControllerSettings(gains=Gains(lateral=CEILING_LATERAL))
+        return ControllerSettings(gains=Gains(lateral=CEILING_LATERAL), yaw_gives_way=True)
 
     def planned_duration(self, trajectory=None) -> float:
         """The longest the run may take (s): it ends after the plan's tail."""
