@@ -19,7 +19,7 @@ from .control.cascade import (
     InteractionSettings,
 )
 from .control.estimator import EstimatorSettings
-from .control.interaction import PushPlan, push_wall
+from .control.interaction import PushPlan, ceiling_wall, push_wall
 from .control.offboard import Offboard, OffboardController
 from .control.presets import out_of_plane_settings
 from .control.trajectory import Trajectory, hold, square
@@ -133,6 +133,7 @@ __all__ = [
     "out_of_plane_settings",
     "plan",
     "push_wall",
+    "ceiling_wall",
     "simulate",
     "square",
 ]

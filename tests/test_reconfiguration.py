@@ -310,6 +310,8 @@ def test_the_flip_and_the_ceiling_refuse_what_they_cannot_do(robot):
     short = flypar.PushPlan(phi=math.radians(-60.0), q21=math.radians(300.0), reconfigure_time=3.0)
     with pytest.raises(flypar.InputError, match="leave no time after"):
         flypar.simulate("ceiling", push=short)
+    with pytest.raises(flypar.InputError, match="only the cascade in the direct mode"):
+        flypar.simulate("flip", offboard=True)  # the autopilots' cascade does not cross
 
 
 def test_flypar_flip_and_ceiling_write_the_run(tmp_path, capsys):
