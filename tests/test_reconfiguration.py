@@ -2,12 +2,14 @@
 forces along a crossing that keeps it and one that does not, and the check before a run."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from planar_lagrangian import planar_model
 
 import flypar
+from flypar.control.interaction import ceiling_plan
 from flypar.planning.crossing import FlipTrajectory, crossings, flip_trajectory, mirrored
 from flypar.robot.dynamics import chain_dynamics
 from flypar.robot.kinematics import chain_jacobian
@@ -267,12 +269,11 @@ def test_the_flip_goes_through_the_other_mode_and_back(flips):
         held = (result.t > crossed["times_s"][0] + 1.5) & (result.t < crossed["times_s"][1] - 1.5)
         assert held.any() and np.all(np.sin(result.q[held, 6]) < -0.5)  # the tool above
         np.testing.assert_allclose(result.q[-1, [1, 2, 5, 6]], result.q_p_desired[-1], atol=1e-3)
-    # the rotor commands after 50 ms: within 0–12 N for seeds 1–3, dips of 0.15 and 0.06 N
-    # below 0 on 3 and 2 ticks for seeds 0 and 4 (docs/reconfiguration.md: what limits them)
-    commands = [r.rotor_forces_commanded[r.t > 0.05] for r in flips]
-    assert all(c.max() < 11.0 for c in commands)
-    assert sum(bool(c.min() >= -1e-9) for c in commands) >= 3
-    assert min(c.min() for c in commands) > -0.2
+    # the rotor commands after 50 ms within 0–12 N, and more than 1 N inside: 1.20–1.68 N
+    # from the lower limit with the quieter estimate (docs/reconfiguration.md)
+    for result in flips:
+        commands = result.rotor_forces_commanded[result.t > 0.05]
+        assert commands.min() > 1.0 and commands.max() < 11.0
 
 
 def test_the_flip_completes_with_a_tool_heavier_than_the_model(robot):
@@ -296,6 +297,33 @@ def test_the_ceiling_push_flips_on_its_own_and_slides(robot):
         along = math.hypot(s["tangential_error_mm"]["rms"], s["lateral_x_mm"]["rms"])
         assert along < 2.0  # 0.2–0.4 mm: y along the slide and x
         assert np.sin(result.q[-1, 6]) < -0.5  # it stays in the other mode
+        commands = result.rotor_forces_commanded[result.t > 0.05]
+        assert commands.min() > 1.0 and commands.max() < 11.0  # 1.35–1.68 N to 9.99 N
+
+
+def test_a_reconfiguration_quiets_the_chain_disturbance_estimate():
+    """The flip and the ceiling push estimate the chain's disturbance at a quarter of the
+    default rate: half the noise the robot feels from the estimate (which reaches the
+    rotor commands), everything else as it is; the other tasks keep the defaults, and an
+    estimator of one's own wins."""
+    from flypar.control.estimator import felt_disturbance_noise
+    from flypar.control.presets import RECONFIGURATION_RATE, reconfiguration_estimator
+    from flypar.robot.model import Y, Z
+
+    default, quiet = flypar.EstimatorSettings(), reconfiguration_estimator()
+    changed = [k for k in range(9) if quiet.disturbance_noise[k] != default.disturbance_noise[k]]
+    assert changed == [Y, Z] and quiet.disturbance_noise[Y] == RECONFIGURATION_RATE
+    std, dt = 1e-3 / math.sqrt(3.0), 1e-3  # the default sensor's ±1e-3, the tick
+    felt = [felt_disturbance_noise(dt, std, 0.5, e.disturbance_noise[Y]) for e in (default, quiet)]
+    assert felt[1] / felt[0] == pytest.approx(0.50, abs=0.02)  # 0.0156 → 0.0078 m/s²
+    slower = replace(default, disturbance_noise=(0.1,) * 9)
+    assert reconfiguration_estimator(slower) == slower  # a lower rate is kept
+    assert flypar.Flip().default_estimator() == quiet
+    assert flypar.Push(plan=ceiling_plan()).default_estimator() == quiet
+    assert flypar.Push().default_estimator() == default  # the wall push: as it was
+    assert flypar.Square().default_estimator() == default
+    run = flypar.Run(flypar.Flip(), vehicle=flypar.Vehicle(estimator=slower))
+    assert run.estimator_settings() == slower
 
 
 def test_the_flip_and_the_ceiling_refuse_what_they_cannot_do(robot):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ..robot.model import PSI, THETA, X
+from ..robot.model import PSI, THETA, X, Y, Z
 from .cascade import ControllerSettings, Gains
 from .estimator import EstimatorSettings
 
@@ -12,6 +12,9 @@ from .estimator import EstimatorSettings
 OUT_OF_PLANE_RATE = 0.1
 #: ωn (rad/s) of the lateral loop out of the plane (the paper's: 2).
 OUT_OF_PLANE_LATERAL = 4.0
+#: The estimator's disturbance rate (m/s³) on the chain's y and z through a reconfiguration
+#: (the default: 1.5): a quarter, so that the rotor commands' noise fits the flip's margin.
+RECONFIGURATION_RATE = 0.375
 
 
 def out_of_plane_settings(
@@ -62,3 +65,25 @@ def out_of_plane_settings(
         yaw_gives_way=True,
     )
     return {"controller": controller, "estimator": replace(base, disturbance_noise=tuple(rates))}
+
+
+def reconfiguration_estimator(estimator: EstimatorSettings | None = None) -> EstimatorSettings:
+    """The estimator of a run through the Type-2 singularity: the disturbance rates on the
+    chain's y and z lowered to :data:`RECONFIGURATION_RATE` (from 1.5 m/s³).
+
+    The flip's plan keeps 2.3 N between its rotor forces and their limits. The noise of the
+    disturbance estimate is cancelled by the cascade and reaches the rotor commands through
+    the rolls (eq. 22, 25, 29): at the default rates it is 0.42 N std on each rotor, and
+    its tails cross the limits on a few ticks of some runs; at a quarter of the rate,
+    0.15 N, 15 times within the margin. The estimate then follows a step of the
+    unexplained acceleration in 98 ms instead of 58 (63 %). docs/reconfiguration.md
+    measures it: the flip, a heavier tool and the ceiling push keep at least 1.1 N from
+    the rotor limits for seeds 0–4, and track as well or better.
+
+    ``estimator``: settings of one's own to start from; a rate already lower is kept.
+    """
+    base = EstimatorSettings() if estimator is None else estimator
+    rates = list(base.disturbance_noise)
+    for k in (Y, Z):
+        rates[k] = min(rates[k], RECONFIGURATION_RATE)
+    return replace(base, disturbance_noise=tuple(rates))

@@ -38,6 +38,7 @@ from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
 from ..control.offboard import OFFBOARD_STD_FLOOR, Drones, Offboard, OffboardController
+from ..control.presets import reconfiguration_estimator
 from ..control.rolls import python_chain_forces, roll_table
 from ..control.trajectory import SQUARE_START, Trajectory, hold, square
 from ..control.trajectory_template import moves
@@ -243,6 +244,10 @@ class Task:
         """flypar's cascade settings when the vehicle gives none: the paper's."""
         return ControllerSettings()
 
+    def default_estimator(self) -> EstimatorSettings:
+        """The state estimator's tuning when the vehicle gives none: the defaults."""
+        return EstimatorSettings()
+
     def planned_duration(self, trajectory) -> float:
         """The run's length (s): :attr:`duration`, or the trajectory's end and 1 s more
         (a hold: :data:`~flypar.sim.options.STABILISE_DURATION`)."""
@@ -305,6 +310,11 @@ class Flip(Task):
         """The paper's cascade, with a drone short of rotor force giving up its yaw moment
         first (``yaw_gives_way``): the flip needs the drones' thrust and roll, not yaw."""
         return ControllerSettings(yaw_gives_way=True)
+
+    def default_estimator(self) -> EstimatorSettings:
+        """The estimator with the chain's disturbance rates lowered for the flip's rotor
+        margin (:func:`~flypar.control.presets.reconfiguration_estimator`)."""
+        return reconfiguration_estimator()
 
     def desired(self, start_q_p: np.ndarray, robot: Robot | None = None) -> FlipManoeuvre:
         return FlipManoeuvre(build_flip(robot, self.shape, start_q_p, SQUARE_START), self.hold_time)
@@ -386,6 +396,13 @@ class Push(Task):
         if math.sin(self.plan.q21) > 0.0:
             return ControllerSettings(keep_torques=True)
         return ControllerSettings(gains=Gains(lateral=CEILING_LATERAL), yaw_gives_way=True)
+
+    def default_estimator(self) -> EstimatorSettings:
+        """The defaults; a push that flips first lowers the chain's disturbance rates as the
+        flip does (:func:`~flypar.control.presets.reconfiguration_estimator`)."""
+        if math.sin(self.plan.q21) > 0.0:
+            return EstimatorSettings()
+        return reconfiguration_estimator()
 
     def planned_duration(self, trajectory=None) -> float:
         """The longest the run may take (s): it ends after the plan's tail."""
@@ -484,6 +501,11 @@ class Run:
             return None
         return self.task.default_controller() if c is None else c
 
+    def estimator_settings(self) -> EstimatorSettings:
+        """The state estimator's tuning of this run: the vehicle's, or the task's default."""
+        e = self.vehicle.estimator
+        return self.task.default_estimator() if e is None else e
+
     def _plan(self, walls, start_q_p: np.ndarray, robot: Robot):
         """The trajectory (and the push's task), and the options as the run uses them."""
         task, push_task = self.task, None
@@ -502,7 +524,7 @@ class Run:
 
     def _options(self, walls, duration: float) -> SimulationOptions:
         settings = self.controller_settings()
-        estimator = self.vehicle.estimator or EstimatorSettings()
+        estimator = self.estimator_settings()
         s = self.sensors
         return SimulationOptions(
             self.task.scenario,
@@ -599,7 +621,7 @@ class Run:
             environment=walls,
         )
         plant.reset(start_q9)
-        estimator = self.vehicle.estimator or EstimatorSettings()
+        estimator = self.estimator_settings()
         settings = self.controller_settings()
         offboard, computer, drones = self.vehicle.offboard, None, None
         if offboard is not None:  # the offboard computer's estimator and cascade, at its rate

@@ -287,7 +287,7 @@ def _task(o: SimpleNamespace) -> Task:
 
 def _vehicle(o: SimpleNamespace, task: Task) -> Vehicle:
     """What flies: the controller's model, its controller (settings) and estimator."""
-    estimator = o.estimator or EstimatorSettings()
+    estimator = o.estimator or task.default_estimator()
     if o.disturbance_observer is not None:
         if not isinstance(o.disturbance_observer, bool):
             raise InputError(
