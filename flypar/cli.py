@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from .errors import FlyparError, InputError
+from .sim.options import MAX_DURATION
 
 
 def _add_params(parser: argparse.ArgumentParser) -> None:
@@ -102,6 +103,9 @@ def _bounded(convert, lowest: float, inclusive: bool, what: str, highest: float 
 
 
 _positive = _bounded(float, 0.0, False, "a positive number")
+_duration = _bounded(
+    float, 0.0, False, f"a positive number of seconds, at most {MAX_DURATION:g}", MAX_DURATION
+)
 _non_negative = _bounded(float, 0.0, True, "a non-negative number")
 _count = _bounded(int, 1, True, "at least 1")
 
@@ -733,7 +737,7 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     }[scenario]
     parser.add_argument(
         "--duration",
-        type=_positive,
+        type=_duration,
         metavar="S",
         help=f"length of the run (s, default {default}); the summary says its window",
     )
@@ -1195,7 +1199,7 @@ def _add_sweep_command(command) -> None:
     p.add_argument(
         "--te", type=_positive, default=3.0, metavar="S", help="time per edge (s, default 3)"
     )
-    p.add_argument("--duration", type=_positive, metavar="S", help="shorten every run (s)")
+    p.add_argument("--duration", type=_duration, metavar="S", help="shorten every run (s)")
     p.add_argument(
         "--workers", type=_count, metavar="N", help="local processes (default: one per core)"
     )

@@ -191,6 +191,19 @@ def test_unknown_and_misplaced_keywords_are_named():
         flypar.Run("square")
 
 
+def test_a_run_longer_than_an_hour_is_refused_before_anything_is_allocated(capsys):
+    """1e9 s would ask for terabytes of log: refused by name, on the command line with exit 2."""
+    from flypar.cli import main
+
+    with pytest.raises(flypar.InputError, match="duration must be at most 3600 s"):
+        flypar.simulate("square", duration=1e9)
+    with pytest.raises(flypar.InputError, match="duration must be at most 3600 s"):
+        flypar.Flip(duration=3600.5)
+    with pytest.raises(SystemExit) as info:
+        main(["flip", "--duration", "1e9"])
+    assert info.value.code == 2 and "usage: flypar flip" in capsys.readouterr().err
+
+
 class Duck:
     """Just the shape the docs give: start, end and evaluate (no base class)."""
 

@@ -77,8 +77,9 @@ def reconfiguration_estimator(estimator: EstimatorSettings | None = None) -> Est
     its tails cross the limits on a few ticks of some runs; at a quarter of the rate,
     0.15 N, 15 times within the margin. The estimate then follows a step of the
     unexplained acceleration in 98 ms instead of 58 (63 %). docs/reconfiguration.md
-    measures it: the flip, a heavier tool and the ceiling push keep at least 1.1 N from
-    the rotor limits for seeds 0–4, and track as well or better.
+    measures it: the flip, a heavier tool and the ceiling push keep at least 1.2 N from
+    the rotor limits for seeds 0–4 (the flip 1.1 N over seeds 5–24), and track as well or
+    better.
 
     ``estimator``: settings of one's own to start from; a rate already lower is kept.
     """

@@ -207,12 +207,12 @@ def _check_crossings(robot: Robot, trajectory, duration: float) -> list[float]:
         if abs(c.force) > CROSSING_TOLERANCE:
             n = c.across
             raise TrajectoryError(
-                f"crossing the Type-2 singularity (the links aligned) at t = {crossing.time:.3f} s "
+                "crossing the Type-2 singularity here (the links aligned) "
                 f"needs {c.force:.2f} N along the bar's uncontrollable direction: the tool must "
                 f"accelerate at {c.needed_acceleration:.2f} m/s² across the bar (along "
                 f"(y, z) = ({n[0]:.2f}, {n[1]:.2f})), the plan gives "
                 f"{c.tool_acceleration:.2f} (docs/reconfiguration.md; "
-                "flypar.planning.flip_trajectory satisfies it)",
+                "flypar.planning.tilted_flip satisfies it within the drones' limits)",
                 crossing.time,
                 c.force,
             )

@@ -78,6 +78,22 @@ def check_seconds(name: str, value: float) -> float:
     return float(value)
 
 
+#: The longest run (s) flypar simulates at once: an hour is 3.6 million ticks at 1 kHz, and
+#: its log alone about 3.5 GB (≈ 1 kB a tick).
+MAX_DURATION = 3600.0
+
+
+def check_duration(value: float) -> float:
+    """``value`` if it is a positive time (s) of at most :data:`MAX_DURATION`."""
+    seconds = check_seconds("duration", value)
+    if seconds > MAX_DURATION:
+        raise InputError(
+            f"duration must be at most {MAX_DURATION:g} s (an hour of 1 kHz ticks, whose log "
+            f"takes about 3.5 GB), got {value!r}: simulate a longer stretch in parts"
+        )
+    return seconds
+
+
 def check_bound(value: float) -> float:
     """``value`` if it is a positive divergence bound (m)."""
     if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):

@@ -89,6 +89,7 @@ from .options import (
     STABILISE_DURATION,
     SimulationOptions,
     check_bound,
+    check_duration,
     check_noise,
     check_seconds,
     check_seed,
@@ -233,7 +234,7 @@ class Task:
 
     def __post_init__(self) -> None:
         if self.duration is not None:
-            check_seconds("duration", self.duration)
+            check_duration(self.duration)
 
     def desired(self, start_q_p: np.ndarray, robot: Robot | None = None):
         """The desired q_p of the task from the start pose ``start_q_p`` (4,), planned for

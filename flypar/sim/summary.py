@@ -309,7 +309,7 @@ def crossing_summary(result: Result, window: np.ndarray) -> dict | None:
     near = (np.abs(result.t[:, None] - times[None, :]) <= CROSSING_WINDOW).any(axis=1)
     error = result.effector_error
     return {
-        "times_s": [float(t) for t in times],
+        "times_s": [round(float(t), 6) for t in times],  # the tick's time, not its float error
         "window_s": CROSSING_WINDOW,
         "effector_error_near_mm": _stats(error[window & near], 1e3),
         "effector_error_outside_mm": _stats(error[window & ~near], 1e3),
@@ -378,11 +378,14 @@ def _crossing_rows(crossed: dict | None) -> list[str]:
         return []
     times = ", ".join(f"{t:.3f}" for t in crossed["times_s"])
     width = crossed["window_s"]
-    return [
-        f"{'crossings of q21 = π':24s}   at {times} s",
-        _stats_row(f"  effector ±{width:g} s (mm)", crossed["effector_error_near_mm"]),
-        _stats_row("  effector elsewhere (mm)", crossed["effector_error_outside_mm"]),
-    ]
+    rows = [f"{'crossings of q21 = π':24s}   at {times} s"]
+    for label, key in ((f"effector ±{width:g} s", "near"), ("effector elsewhere", "outside")):
+        stats = crossed[f"effector_error_{key}_mm"]
+        if stats["rms"] is None:  # e.g. a push's crossing, before the window of its contact
+            rows.append(f"  {label + ' (mm)':22s}   outside the summary's window")
+        else:
+            rows.append(_stats_row(f"  {label} (mm)", stats))
+    return rows
 
 
 def _header(summary: dict) -> list[str]:

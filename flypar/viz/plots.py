@@ -295,13 +295,27 @@ def figure_push_path(result, robot=None):
     wall = _push_wall(result)
     phases = result.phases or {}
     fig, (ax, zoom) = _figure(ncols=2, figsize=(11, 5), width_ratios=(1.3, 1.0))
-    draw_wall(ax, wall, (-0.6, 1.0), (0.9, 2.6))
+    facing_up_or_down = abs(wall.n[2]) > abs(wall.n[1])  # a ceiling (or a floor)
+    if facing_up_or_down:  # the robot below (or above) it, the slide along y
+        y, z = result.q[:, 1], result.q[:, 2]
+        z_face = float(wall.point[2])
+        z_range = (min(z.min(), z_face) - 0.8, max(z.max(), z_face) + 0.4)
+        draw_wall(ax, wall, (y.min() - 0.9, y.max() + 0.9), z_range)
+    else:
+        draw_wall(ax, wall, (-0.6, 1.0), (0.9, 2.6))
+    labelled: list[np.ndarray] = []
     for name in ("reconfigure", "approach", "press", "hold", "withdraw"):
         if name in phases:
             i = min(int(np.searchsorted(result.t, phases[name])), len(result.t) - 1)
             draw_chain(ax, robot, result.q[i], alpha=0.55)
-            ax.annotate(
-                name, result.q[i, 1:3], textcoords="offset points", xytext=(-40, -14), fontsize=7
+            near = sum(np.linalg.norm(result.q[i, 1:3] - p) < 0.1 for p in labelled)
+            labelled.append(result.q[i, 1:3])
+            ax.annotate(  # phases that start at one pose: their names one under the other
+                name,
+                result.q[i, 1:3],
+                textcoords="offset points",
+                xytext=(-40, -14 - 9 * near),
+                fontsize=7,
             )
     ax.plot(*result.q[:, 1:3].T, "-", color=OBTAINED, lw=1.0, label="tool")
     ax.set_aspect("equal")
@@ -309,12 +323,13 @@ def figure_push_path(result, robot=None):
     ax.set_xlabel("y (m)")
     ax.set_ylabel("z (m)")
     contact = result.force_desired > 0
+    along, along_name = (0, "y") if facing_up_or_down else (1, "z")  # along the face: q_p's
     if contact.any():
         depth = 1e3 * (np.asarray(wall.point) - result.q[:, :3]) @ wall.n  # mm behind the face
         zoom.axvspan(0.0, 5.0, color="0.8", zorder=0, label="wall (solid)")
         zoom.plot(
             depth[contact],
-            result.q[contact, 2],
+            result.q[contact, 1 + along],
             "-",
             color=OBTAINED,
             lw=1.0,
@@ -322,15 +337,15 @@ def figure_push_path(result, robot=None):
         )
         zoom.plot(
             np.zeros(contact.sum()),
-            result.q_p_desired[contact, 1],
+            result.q_p_desired[contact, along],
             "--",
             color="tab:red",
             lw=1.2,
-            label="desired height on the face",
+            label=f"desired {along_name} on the face",
         )
         zoom.set_xlim(-12.0, 5.0)
     zoom.set_xlabel("penetration into the face (mm)")
-    zoom.set_ylabel("z (m)")
+    zoom.set_ylabel(f"{along_name} (m)")
     zoom.set_title("in contact: the tool against the face", fontsize=10)
     for axis in (ax, zoom):
         axis.legend(loc="lower left", fontsize=8)
@@ -469,6 +484,10 @@ def figure_flip(result, robot=None):
         fontsize=10,
     )
     errors.plot(result.t, 1e3 * result.effector_error, color=OBTAINED, lw=1.0)
+    moving = result.t >= trajectory.start  # the scale: the flip's, not the start's settling
+    if moving.any() and result.effector_error[moving].max() > 0.0:
+        errors.set_ylim(0.0, 1.25e3 * result.effector_error[moving].max())
+    errors.set_title("the effector error from the flip's start (the crossings shaded)", fontsize=10)
     errors.set_ylabel("effector error (mm)")
     errors.set_xlabel("t (s)")
     for k, tc in enumerate(times):
