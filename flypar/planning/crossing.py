@@ -277,9 +277,9 @@ class TiltedParams:
 
 
 #: The tilted flip the search found from the start pose (Nelder–Mead on the margin to the
-#: rotor limits, tilts of 45–80° tried): open loop (exact rolls) its rotor forces stay
-#: within 2.01–9.65 N, its reversals below 0.65, its rolls within 27°, the drones 0.64 m
-#: apart across (their discs never stacked), everything above 0.96 m.
+#: rotor limits, tilts of 45–80° tried, T = 6 s): open loop (exact rolls) its rotor forces
+#: stay within 2.31–9.52 N, its reversals below 0.63, its rolls within 20°, the drones
+#: 0.69 m apart across (their discs never stacked), everything above 0.92 m.
 TILTED_FLIP = TiltedParams()
 
 
