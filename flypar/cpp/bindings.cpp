@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <utility>
 
 #include "control/autopilot.hpp"
@@ -57,6 +58,16 @@ struct LoopHolder {
   std::unique_ptr<Drones> drones;
   nb::list keep;  // what the drones read: their autopilots, the gyros' draws, the log
 };
+
+// A table of ``width`` values per tick that the loop reads (the exact rolls, the crossing):
+// its size checked, the array kept alive with the loop, and its data.
+static const double* per_tick_table(LoopHolder& h, Array& table, int width, const char* what) {
+  if (table.size() != static_cast<size_t>(width) * static_cast<size_t>(h.loop->last_tick() + 1))
+    throw std::invalid_argument(std::string(what) + ": one row (" + std::to_string(width) +
+                                ") per tick");
+  h.keep.append(nb::cast(table));
+  return table.data();
+}
 
 // One input vector, read without a copy (flypar/engine.py converts anything else).
 using Input = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
@@ -608,19 +619,13 @@ NB_MODULE(_kernel, m) {
       .def(
           "set_rolls",
           [](LoopHolder& h, Array rolls) {
-            if (rolls.size() != static_cast<size_t>(6 * (h.loop->last_tick() + 1)))
-              throw std::invalid_argument("set_rolls: one row (6) per tick");
-            h.keep.append(nb::cast(rolls));
-            h.loop->set_rolls(rolls.data());
+            h.loop->set_rolls(per_tick_table(h, rolls, 6, "set_rolls"));
           },
           "rolls"_a)
       .def(
           "set_crossing",
           [](LoopHolder& h, Array crossing) {
-            if (crossing.size() != static_cast<size_t>(5 * (h.loop->last_tick() + 1)))
-              throw std::invalid_argument("set_crossing: one row (5) per tick");
-            h.keep.append(nb::cast(crossing));
-            h.loop->set_crossing(crossing.data());
+            h.loop->set_crossing(per_tick_table(h, crossing, 5, "set_crossing"));
           },
           "crossing"_a)
       .def("start", [](LoopHolder& h) { return h.loop->start(); })

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..control.rolls import smooth_reversal_ratio
 from ..control.trajectory import SQUARE_START, Trajectory, smooth_step
-from ..control.trajectory_template import evaluate_checked, moves
+from ..control.trajectory_template import TrajectoryTemplate, evaluate_checked, moves
 from ..errors import FlyparError, InputError
 from ..robot.model import default_configuration
 from ..robot.robot import Robot, load_robot
@@ -187,7 +187,7 @@ SWING_FLIP = SwingParams()
 
 
 @dataclass(frozen=True)
-class SwingFlip:
+class SwingFlip(TrajectoryTemplate):
     """A symmetric V swung from ``q_p`` (φ = (π − q21)/2) to its mirror (φ → −φ) in
     ``params.duration`` from ``start``, the drones' joints at a common height
     ``h(t) = h_0 + descent s(τ) + lift β_1`` and ``z = h − l sin φ``, ``q21 = π − 2φ``."""
@@ -210,10 +210,6 @@ class SwingFlip:
     def crossing_time(self) -> float:
         """When the links align (s): φ = 0."""
         return float(crossing_times(self)[0])
-
-    def __call__(self, t: float):
-        position, rate, acceleration = self.evaluate([t])
-        return position[0], rate[0], acceleration[0]
 
     def evaluate(self, t):
         """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
@@ -284,7 +280,7 @@ TILTED_FLIP = TiltedParams()
 
 
 @dataclass(frozen=True)
-class TiltedFlip:
+class TiltedFlip(TrajectoryTemplate):
     """From ``q_p`` to its mirror (φ → −φ, q21 → 2π − q21) in ``params.duration`` from
     ``start``, crossing with the bar tilted by ``params.tilt``: there gravity's component
     across the bar is g cos φ_c, not g, and the joints carry the rest, so the drones keep
@@ -310,10 +306,6 @@ class TiltedFlip:
     @property
     def crossing_time(self) -> float:
         return self.crossing
-
-    def __call__(self, t: float):
-        position, rate, acceleration = self.evaluate([t])
-        return position[0], rate[0], acceleration[0]
 
     def evaluate(self, t):
         """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
@@ -473,7 +465,7 @@ def search_tilted_flip(
 
 
 @dataclass(frozen=True)
-class FlipManoeuvre:
+class FlipManoeuvre(TrajectoryTemplate):
     """``flip`` to the other assembly mode, a hold of ``hold_time`` (s) there, and back along
     the flip reversed in time (the crossing condition and the rolls' condition are even in
     the velocities, so the return keeps both), then a hold at the start pose.
@@ -516,10 +508,6 @@ class FlipManoeuvre:
     def waypoints(self) -> np.ndarray:
         return self.evaluate(self.waypoint_times)[0]
 
-    def __call__(self, t: float):
-        position, rate, acceleration = self.evaluate([t])
-        return position[0], rate[0], acceleration[0]
-
     def evaluate(self, t):
         """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -531,7 +519,7 @@ class FlipManoeuvre:
 
 
 @dataclass(frozen=True)
-class TrajectorySequence:
+class TrajectorySequence(TrajectoryTemplate):
     """Trajectories one after the other, each from rest to rest: ``parts[k]`` gives the
     reference over [its start, the next one's start), the last one to the end and beyond,
     the first one before its start. Its ``waypoints`` are the parts' poses at rest."""
@@ -567,10 +555,6 @@ class TrajectorySequence:
     @property
     def waypoints(self) -> np.ndarray:
         return self.evaluate(self.waypoint_times)[0]
-
-    def __call__(self, t: float):
-        position, rate, acceleration = self.evaluate([t])
-        return position[0], rate[0], acceleration[0]
 
     def evaluate(self, t):
         """q_p^d, q̇_p^d, q̈_p^d at each time of ``t`` (N,), each (N, 4)."""
