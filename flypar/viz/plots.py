@@ -344,11 +344,14 @@ def figure_push_path(result, robot=None):
             label=f"desired {along_name} on the face",
         )
         zoom.set_xlim(-12.0, 5.0)
+    else:  # a run cut before the approach ends: say so rather than draw empty axes
+        zoom.text(0.5, 0.5, "no contact in this run", ha="center", transform=zoom.transAxes)
     zoom.set_xlabel("penetration into the face (mm)")
     zoom.set_ylabel(f"{along_name} (m)")
     zoom.set_title("in contact: the tool against the face", fontsize=10)
     for axis in (ax, zoom):
-        axis.legend(loc="lower left", fontsize=8)
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend(loc="lower left", fontsize=8)
         axis.grid(alpha=0.3)
     return fig
 
