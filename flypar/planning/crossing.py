@@ -186,8 +186,20 @@ class SwingParams:
 SWING_FLIP = SwingParams()
 
 
+class _Flip(TrajectoryTemplate):
+    """A flip of ``params.duration`` (s) from ``start``: it always moves."""
+
+    @property
+    def end(self) -> float:
+        return self.start + self.params.duration
+
+    @property
+    def moves(self) -> bool:
+        return True
+
+
 @dataclass(frozen=True)
-class SwingFlip(TrajectoryTemplate):
+class SwingFlip(_Flip):
     """A symmetric V swung from ``q_p`` (φ = (π − q21)/2) to its mirror (φ → −φ) in
     ``params.duration`` from ``start``, the drones' joints at a common height
     ``h(t) = h_0 + descent s(τ) + lift β_1`` and ``z = h − l sin φ``, ``q21 = π − 2φ``."""
@@ -197,14 +209,6 @@ class SwingFlip(TrajectoryTemplate):
     link_length: float
     start: float = SQUARE_START
     lift: float = 0.0
-
-    @property
-    def end(self) -> float:
-        return self.start + self.params.duration
-
-    @property
-    def moves(self) -> bool:
-        return True
 
     @property
     def crossing_time(self) -> float:
@@ -280,7 +284,7 @@ TILTED_FLIP = TiltedParams()
 
 
 @dataclass(frozen=True)
-class TiltedFlip(TrajectoryTemplate):
+class TiltedFlip(_Flip):
     """From ``q_p`` to its mirror (φ → −φ, q21 → 2π − q21) in ``params.duration`` from
     ``start``, crossing with the bar tilted by ``params.tilt``: there gravity's component
     across the bar is g cos φ_c, not g, and the joints carry the rest, so the drones keep
@@ -294,14 +298,6 @@ class TiltedFlip(TrajectoryTemplate):
     lift: float = 0.0
     crossing: float = math.nan
     """t_c (s), where q21 = π (q21 alone fixes it)."""
-
-    @property
-    def end(self) -> float:
-        return self.start + self.params.duration
-
-    @property
-    def moves(self) -> bool:
-        return True
 
     @property
     def crossing_time(self) -> float:
