@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from .errors import FlyparError, InputError
-from .sim.options import MAX_DURATION
+from .sim.options import MAX_DURATION, SQUARE_START, SQUARE_TAIL
 
 
 def _add_params(parser: argparse.ArgumentParser) -> None:
@@ -106,6 +106,11 @@ _positive = _bounded(float, 0.0, False, "a positive number")
 _duration = _bounded(
     float, 0.0, False, f"a positive number of seconds, at most {MAX_DURATION:g}", MAX_DURATION
 )
+_LONGEST_EDGE = (MAX_DURATION - SQUARE_START - SQUARE_TAIL) / 4  # the square within an hour
+_edge_time = _bounded(
+    float, 0.0, False, f"a positive number of seconds, at most {_LONGEST_EDGE:g}", _LONGEST_EDGE
+)
+_seed = _bounded(int, 0, True, "a non-negative integer")
 _non_negative = _bounded(float, 0.0, True, "a non-negative number")
 _count = _bounded(int, 1, True, "at least 1")
 
@@ -348,6 +353,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     (params, plant_params) = _robot_and_plant(args)
     gains = _load_gains(args) if (args.gains or args.gain) else None  # None: the task's own
     disturbances = _disturbances(args)
+    out = prepare_folder(args.out, overwrite=args.overwrite)  # before planning or simulating
     extra = {}
     if scenario == "square":  # the others have no --te
         extra["t_e"] = 3.0 if args.te is None else args.te
@@ -366,7 +372,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         own = gains if (args.gains or args.gain) else None
         extra.update(out_of_plane_settings(own, not args.no_perturbation_compensation))
-    out = prepare_folder(args.out, overwrite=args.overwrite)  # before any simulation
     save = {
         "formats": args.format,
         "dpi": args.dpi,
@@ -714,7 +719,7 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
     if scenario == "square":
         parser.add_argument(
             "--te",
-            type=_positive,
+            type=_edge_time,
             metavar="S",
             help="time per edge of the square (s, default 3; with --plan FILE, the plan's)",
         )
@@ -727,7 +732,7 @@ def _add_run_flags(parser: argparse.ArgumentParser, scenario: str) -> None:
         help="half-width of the uniform measurement noise (m or rad, default "
         "1e-3, at most 0.1; 0 = ideal sensors, no encoder quantisation)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    parser.add_argument("--seed", type=_seed, default=0, help="seed of the noise (default 0)")
     default = {
         "stabilise": "6",
         "square": "3 + 4 te + 1",
@@ -994,7 +999,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name: str, func, help: str, aliases=()) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, aliases=list(aliases), help=help, description=help)
+        # no abbreviations: ``sweep --seed 3`` is refused, not read as ``--seeds 3``
+        p = sub.add_parser(
+            name, aliases=list(aliases), help=help, description=help, allow_abbrev=False
+        )
         p.set_defaults(func=func, parser=p)
         return p
 
@@ -1065,7 +1073,7 @@ def _add_plan_command(command) -> None:
     )
     _add_params(p)
     p.add_argument(
-        "--te", type=_positive, default=3.0, metavar="S", help="time per edge (s, default 3)"
+        "--te", type=_edge_time, default=3.0, metavar="S", help="time per edge (s, default 3)"
     )
     p.add_argument(
         "--objective",
@@ -1197,7 +1205,7 @@ def _add_sweep_command(command) -> None:
         help="seeds 0 … N−1 per noise level (default 20)",
     )
     p.add_argument(
-        "--te", type=_positive, default=3.0, metavar="S", help="time per edge (s, default 3)"
+        "--te", type=_edge_time, default=3.0, metavar="S", help="time per edge (s, default 3)"
     )
     p.add_argument("--duration", type=_duration, metavar="S", help="shorten every run (s)")
     p.add_argument(

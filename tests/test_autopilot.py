@@ -230,9 +230,7 @@ def test_the_offboard_controller_runs_without_the_simulator():
     robot = flypar.load_robot(LAGGING)
     q0 = default_configuration()
     trajectory = square(q0[[1, 2, 5, 6]], 3.0, SQUARE_START)
-    controller = flypar.offboard_controller(
-        robot, offboard, trajectory=trajectory, engine="python"
-    )
+    controller = flypar.offboard_controller(robot, offboard, trajectory=trajectory, engine="python")
     inertia = tuned_inertia(tick_terms(robot, q0, np.zeros(9)))
     drones = Drones(offboard, LAGGING, inertia, 1e-3, seed=0)  # the firmware, simulated here
     plant, sensors = Plant(robot), Sensors(SensorSettings())
@@ -254,8 +252,10 @@ def test_the_offboard_controller_runs_without_the_simulator():
 
 def test_an_autopilot_mode_that_does_not_fit_is_refused():
     with pytest.raises(flypar.InputError, match="controller of one's own"):
-        flypar.Vehicle(controller=object.__new__(type("Own", (), {"step": lambda *a: None})),
-                       offboard=flypar.Offboard())
+        flypar.Vehicle(
+            controller=object.__new__(type("Own", (), {"step": lambda *a: None})),
+            offboard=flypar.Offboard(),
+        )
     with pytest.raises(ParameterError, match="setpoints"):
         flypar.Offboard(setpoints="thrust")
     with pytest.raises(ParameterError, match="outer_rate"):

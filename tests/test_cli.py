@@ -28,3 +28,28 @@ def test_unknown_command_exits_2(capsys):
         main(["fly-to-the-moon"])
     assert info.value.code == 2
     assert "usage: flypar" in capsys.readouterr().err
+
+
+def test_an_abbreviated_flag_is_refused_not_guessed(capsys):
+    """``sweep --seed 3`` once ran as ``--seeds 3``: argparse's prefix matching is off."""
+    with pytest.raises(SystemExit) as info:
+        main(["sweep", "--seed", "3"])
+    assert info.value.code == 2
+    assert "unrecognized arguments: --seed" in capsys.readouterr().err
+
+
+def test_files_are_written_into_folders_that_do_not_exist_yet(tmp_path):
+    path = tmp_path / "new" / "folder" / "robot.xml"
+    assert main(["mjcf", "--boxes", "--out", str(path)]) == 0
+    assert path.read_text().startswith("<mujoco")
+
+
+def test_load_robot_reads_a_params_file_and_names_a_missing_one(tmp_path):
+    import flypar
+
+    params = tmp_path / "robot.toml"
+    params.write_text("effector_mass = 0.3\n")
+    assert flypar.load_robot(params).params.effector_mass == 0.3
+    assert flypar.load_robot(str(params)).params.effector_mass == 0.3
+    with pytest.raises(flypar.ParameterError, match="cannot be read"):
+        flypar.load_robot(tmp_path / "missing.toml")

@@ -204,6 +204,23 @@ def test_a_run_longer_than_an_hour_is_refused_before_anything_is_allocated(capsy
     assert info.value.code == 2 and "usage: flypar flip" in capsys.readouterr().err
 
 
+def test_an_edge_time_past_the_hour_and_a_negative_seed_are_refused_by_name(capsys):
+    """t_e = 1e6 s once filled 24 GB sampling the square's checks, whatever the duration."""
+    from flypar.cli import main
+
+    with pytest.raises(flypar.InputError, match="an edge may last at most 899 s"):
+        flypar.simulate("square", t_e=1e6, duration=1.0)
+    assert flypar.Square(t_e=899.0).t_e == 899.0
+    with pytest.raises(flypar.InputError, match="moves until t = 5e\\+06 s"):
+        flypar.simulate(trajectory=flypar.square(START_Q_P, 1.25e6), duration=1.0)
+    with pytest.raises(flypar.InputError, match="seed must be a non-negative integer"):
+        flypar.simulate("square", seed=-1, duration=0.1)
+    for argv in (["square", "--te", "1e6"], ["square", "--seed", "-1"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2 and "usage: flypar square" in capsys.readouterr().err
+
+
 class Duck:
     """Just the shape the docs give: start, end and evaluate (no base class)."""
 

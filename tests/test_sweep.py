@@ -116,6 +116,27 @@ def test_a_sweep_with_a_diverged_run_prints_one_window(tmp_path, capsys):
     assert (out / "sweep.md").read_text() in printed
 
 
+def test_a_square_too_fast_for_its_rolls_is_refused_before_any_run(tmp_path, capsys):
+    """As ``flypar square --te 1.0`` is: no run of the sweep could fly it."""
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--seeds", "2", "--te", "1.0", "--workers", "1", "--quiet"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "usage: flypar sweep" in err and "the fastest edge time is t_e = 1.3" in err
+    assert not (out / "runs.csv").exists()
+
+
+def test_a_sweep_whose_every_run_failed_still_draws_its_figure(tmp_path):
+    """All levels failed: the figure marks them rather than fail on its log scale."""
+    from flypar.studies.sweep_tables import sweep_figure
+
+    table = [{"noise": n, "succeeded": 0, "runs": 2} for n in (1e-3, 1e-2)]
+    figure = sweep_figure(table)
+    assert figure.axes[0].get_yscale() == "linear"
+    assert len(figure.axes[0].texts) == 2  # one mark per failed level
+    figure.savefig(tmp_path / "sweep.png")
+
+
 # -- the disturbances a run reports ------------------------------------------------------
 def test_wind_settings_without_wind_are_not_a_disturbance():
     calm = flypar.Disturbances(wind_axes="xyz", wind_correlation_time=2.0)

@@ -147,7 +147,7 @@ def flip_trajectory(
 
     Its joint forces stay bounded, but the drones cannot fly it: at the crossing φ̈ = 0, so
     their joints fall with the tool at −g, and its open-loop inverse asks rotor forces far
-    beyond 0–12 N (docs/reconfiguration.md, "What is not done").
+    beyond 0–12 N (docs/reconfiguration.md, "A flip the drones can fly").
     """
     robot = load_robot() if robot is None else robot
     q_p = default_configuration()[[1, 2, 5, 6]] if q_p is None else as_vector(q_p, 4, "q_p")

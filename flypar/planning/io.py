@@ -27,6 +27,7 @@ def save_plan(plan: Plan, path: str | Path) -> Path:
         "summary": plan.summary(),
     }
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=2) + "\n")
     return path
 

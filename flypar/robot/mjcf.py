@@ -300,6 +300,7 @@ def mjcf_string(params: RobotParams | None = None, meshes: bool = True) -> str:
 def write_mjcf(path, params: RobotParams | None = None, meshes: bool = True) -> Path:
     """Write :func:`mjcf_string` to ``path``; return it."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(mjcf_string(params, meshes))
     return path
 

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..errors import ModelMismatchError, ResourceError
+from ..errors import ModelMismatchError, ParameterError, ResourceError
 from . import dynamics as _dynamics
 from . import kinematics as _kinematics
 from .dynamics import FullDynamics
@@ -77,13 +77,16 @@ class Robot(RobotModel):
         return _dynamics.passive_chain_model(self, q9, v9)
 
 
-def load_robot(params: RobotParams | None = None, urdf: str | Path | None = None) -> Robot:
+def load_robot(
+    params: RobotParams | str | Path | None = None, urdf: str | Path | None = None
+) -> Robot:
     """Load the robot into Pinocchio and build its loop-closure constraint.
 
     Parameters
     ----------
-    params : RobotParams, optional
-        Robot parameters; the project's defaults (docs/model.md) when ``None``.
+    params : RobotParams or path, optional
+        Robot parameters, or a TOML file of them (:meth:`RobotParams.load`); the
+        project's defaults (docs/model.md) when ``None``.
         The model is always that of ``params``: it is built from the URDF text
         generated from them (:func:`flypar.robot.urdf.urdf_string`), never from a file
         that may have been regenerated with other parameters.
@@ -103,7 +106,12 @@ def load_robot(params: RobotParams | None = None, urdf: str | Path | None = None
     ModelMismatchError
         If the file ``urdf`` is not the robot of ``params`` (names the first difference).
     """
-    params = RobotParams() if params is None else params
+    if isinstance(params, (str, Path)):  # a TOML file, as simulate(params=...) takes
+        params = RobotParams.load(params)
+    elif params is None:
+        params = RobotParams()
+    elif not isinstance(params, RobotParams):
+        raise ParameterError("params", params, "must be a RobotParams, a TOML file path or None")
     text = urdf_string(params)
     expected = pin.buildModelFromXML(text)
     if urdf is None:

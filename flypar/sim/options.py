@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control.interaction import PushPlan
+from ..control.trajectory import SQUARE_START
 from ..errors import (
     InputError,
 )
@@ -94,6 +95,30 @@ def check_duration(value: float) -> float:
     return seconds
 
 
+def check_edge_time(t_e: float, edges: int = 4) -> float:
+    """``t_e`` if it is a positive edge time (s) whose square of ``edges`` edges, after its
+    3 s of stabilisation and before its 1 s tail, lasts at most :data:`MAX_DURATION`."""
+    seconds = check_seconds("t_e", t_e)
+    longest = (MAX_DURATION - SQUARE_START - SQUARE_TAIL) / edges
+    if seconds > longest:
+        raise InputError(
+            f"t_e = {t_e!r} s makes a run of {SQUARE_START + edges * seconds + SQUARE_TAIL:g} s: "
+            f"an edge may last at most {longest:g} s (the run at most {MAX_DURATION:g} s)"
+        )
+    return seconds
+
+
+def check_motion_end(end: float) -> float:
+    """``end`` (s), a trajectory's last motion, if it is at most :data:`MAX_DURATION`: the
+    checks before a run sample the whole motion, whatever the run's own length."""
+    if not (np.isfinite(end) and end <= MAX_DURATION):
+        raise InputError(
+            f"the trajectory moves until t = {end:g} s: at most {MAX_DURATION:g} s are "
+            "simulated at once (the checks before the run sample all of its motion)"
+        )
+    return float(end)
+
+
 def check_bound(value: float) -> float:
     """``value`` if it is a positive divergence bound (m)."""
     if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
@@ -102,9 +127,9 @@ def check_bound(value: float) -> float:
 
 
 def check_seed(seed: int) -> int:
-    """``seed`` if it is an integer (the noise generator's)."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise InputError(f"seed must be an integer, got {seed!r}")
+    """``seed`` if it is a non-negative integer (NumPy's generators take no other)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     return int(seed)
 
 

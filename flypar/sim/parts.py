@@ -90,11 +90,21 @@ from .options import (
     SimulationOptions,
     check_bound,
     check_duration,
+    check_edge_time,
+    check_motion_end,
     check_noise,
     check_seconds,
     check_seed,
 )
 from .result import Result, _resolve_params
+
+
+def chain_forces(robot: Robot):
+    """Eq. (11)'s F along a reference (:data:`flypar.control.rolls.ChainForces`) for the
+    checks and the exact rolls before a run, which both engines then read: the kernel's
+    where it is built (the Python reference's equals it, tests/test_agility.py, and takes
+    0.5 ms a sample: 6 s for the default square), else the reference's."""
+    return (compiled_chain_forces if engine_available() else python_chain_forces)(robot)
 
 
 # -- what flies, and how it is controlled ------------------------------------------------
@@ -277,7 +287,7 @@ class Square(Task):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_seconds("t_e", self.t_e)
+        check_edge_time(self.t_e)
 
     def desired(self, start_q_p: np.ndarray, robot: Robot | None = None) -> Trajectory:
         return square(start_q_p, self.t_e, SQUARE_START)
@@ -517,6 +527,8 @@ class Run:
             trajectory = push_task.reconfigure
         else:
             trajectory = task.desired(start_q_p, robot)
+        if moves(trajectory):
+            check_motion_end(trajectory.end)
         duration = task.planned_duration(trajectory)
         options = self._options(walls, duration)
         if push_task is None or task.window is not None:  # refuses a malformed window
@@ -571,11 +583,7 @@ class Run:
                 check_clearance(robot, planned_poses(trajectory, options.duration), walls)
 
     def _chain_forces(self, robot):
-        """Eq. (11)'s F along a reference (:data:`flypar.control.rolls.ChainForces`) for the
-        checks and the exact rolls before the run, which both engines then read: the
-        kernel's where it is built (the Python reference's equals it, tests/test_agility.py,
-        and takes 0.5 ms a sample: 6 s for the default square), else the reference's."""
-        return (compiled_chain_forces if engine_available() else python_chain_forces)(robot)
+        return chain_forces(robot)
 
     def _rolls(self, robot, controller, trajectory, n: int, dt: float):
         """The reference's exact rolls at every tick (n + 1, 6) for a cascade whose attitude

@@ -391,7 +391,8 @@ def _crossing_rows(crossed: dict | None) -> list[str]:
 def _header(summary: dict) -> list[str]:
     """The table's first lines: the window, and what differs from the defaults."""
     lines = [
-        f"{summary['scenario']} (window {summary['window_s'][0]:g}–{summary['window_s'][1]:g} s: "
+        f"{summary['scenario']} (window {round(summary['window_s'][0], 3):g}–"
+        f"{round(summary['window_s'][1], 3):g} s: "
         f"{summary.get('window_reason') or 'the scenario window'})"
     ]
     differs = summary.get("plant_differs") or {}

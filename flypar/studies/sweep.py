@@ -584,6 +584,7 @@ def sweep(
     _check_conditions(conditions, noises, disturbances)
     noises, seed_list = _check_sweep(noises, seeds, workers, resume, overwrite, out, scheduler)
     check_mismatch(mismatch)
+    _check_square(t_e, params)
     config = {
         "t_e": t_e,
         "duration": duration,
@@ -701,6 +702,22 @@ def _check_sweep(noises, seeds, workers, resume, overwrite, out, scheduler):
     if scheduler is not None:
         check_scheduler(scheduler)
     return noises, seed_list
+
+
+def _check_square(t_e: float, params: RobotParams | None) -> None:
+    """Refuse before any run a square that no run of the sweep flies: an edge time past the
+    hour's, or one whose rolls have no exact solution for the controller's model (the
+    refusal of ``flypar square``, docs/agility.md)."""
+    from ..control.trajectory import SQUARE_START, square
+    from ..robot.model import Q_P, default_configuration
+    from ..robot.robot import load_robot
+    from ..sim.checks import check_rolls
+    from ..sim.options import check_edge_time
+    from ..sim.parts import chain_forces
+
+    robot = load_robot(params)
+    trajectory = square(default_configuration()[list(Q_P)], check_edge_time(t_e), SQUARE_START)
+    check_rolls(robot, trajectory, chain_forces(robot))
 
 
 def _runs_writer(folder: Path | None, config: dict, resume: bool):

@@ -192,7 +192,8 @@ def sweep_figure(table: Sequence[dict]):
     if failed:
         ax.plot([], [], ":", color="tab:red", label="noise level with no successful run")
     ax.set_xscale("log")
-    ax.set_yscale("log")
+    if ok:  # else nothing to scale: the failed levels' marks alone
+        ax.set_yscale("log")
     ax.set_xlabel("measurement noise half-width (m or rad)")
     ax.set_ylabel("effector position error (mm)")
     ax.set_title("square tracking against measurement noise")

@@ -486,8 +486,8 @@ def figure_flip(result, robot=None):
         "the drones' forces on the chain along the plan, bounded through each crossing",
         fontsize=10,
     )
-    errors.plot(result.t, 1e3 * result.effector_error, color=OBTAINED, lw=1.0)
-    moving = result.t >= trajectory.start  # the scale: the flip's, not the start's settling
+    moving = result.t >= trajectory.start  # from the flip's start: not the start's settling
+    errors.plot(result.t[moving], 1e3 * result.effector_error[moving], color=OBTAINED, lw=1.0)
     if moving.any() and result.effector_error[moving].max() > 0.0:
         errors.set_ylim(0.0, 1.25e3 * result.effector_error[moving].max())
     errors.set_title("the effector error from the flip's start (the crossings shaded)", fontsize=10)

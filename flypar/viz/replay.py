@@ -225,6 +225,7 @@ def html_page(commands: list[dict]) -> str:
 def write_replay(result, path, robot=None, fps: float = FPS) -> Path:
     """Write :func:`replay_html` of ``result`` to ``path``; return the path."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(replay_html(result, robot, fps), encoding="utf-8")
     return path
 
