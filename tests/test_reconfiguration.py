@@ -352,7 +352,9 @@ def test_flypar_flip_and_ceiling_write_the_run(tmp_path, capsys):
     assert (out / "fig10_flip.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     ceiling = tmp_path / "ceiling"
     assert main(["ceiling", "--duration", "9", "--out", str(ceiling), "--no-replay"]) == 0
-    assert "gains.lateral = 1.0" in capsys.readouterr().out  # the ceiling push's own loop
+    text = capsys.readouterr().out
+    assert "gains.lateral = 1.0" in text  # the ceiling push's own loop
+    assert text.startswith("push on a ceiling (window ")
     with pytest.raises(SystemExit) as info:
         main(["ceiling", "--force", "-1", "--out", str(tmp_path / "bad")])
     assert info.value.code == 2 and "usage: flypar ceiling" in capsys.readouterr().err

@@ -390,8 +390,12 @@ def _crossing_rows(crossed: dict | None) -> list[str]:
 
 def _header(summary: dict) -> list[str]:
     """The table's first lines: the window, and what differs from the defaults."""
+    walls = summary.get("environment") or []
+    name = summary["scenario"]
+    if name == "push" and walls and walls[0]["normal"][2] < -0.5:  # a face looking down
+        name = "push on a ceiling"
     lines = [
-        f"{summary['scenario']} (window {round(summary['window_s'][0], 3):g}–"
+        f"{name} (window {round(summary['window_s'][0], 3):g}–"
         f"{round(summary['window_s'][1], 3):g} s: "
         f"{summary.get('window_reason') or 'the scenario window'})"
     ]
