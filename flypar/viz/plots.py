@@ -303,20 +303,29 @@ def figure_push_path(result, robot=None):
         draw_wall(ax, wall, (y.min() - 0.9, y.max() + 0.9), z_range)
     else:
         draw_wall(ax, wall, (-0.6, 1.0), (0.9, 2.6))
-    labelled: list[np.ndarray] = []
+    labels: list[tuple[np.ndarray, list[str]]] = []  # a tool position, the phases there
     for name in ("reconfigure", "approach", "press", "hold", "withdraw"):
         if name in phases:
             i = min(int(np.searchsorted(result.t, phases[name])), len(result.t) - 1)
             draw_chain(ax, robot, result.q[i], alpha=0.55)
-            near = sum(np.linalg.norm(result.q[i, 1:3] - p) < 0.1 for p in labelled)
-            labelled.append(result.q[i, 1:3])
-            ax.annotate(  # phases that start at one pose: their names one under the other
-                name,
-                result.q[i, 1:3],
-                textcoords="offset points",
-                xytext=(-40, -14 - 9 * near),
-                fontsize=7,
-            )
+            tool = result.q[i, 1:3]
+            same = [names for p, names in labels if np.linalg.norm(tool - p) < 0.1]
+            if same:  # phases that start at one pose: one label, a name per line
+                same[0].append(name)
+            else:
+                labels.append((tool, [name]))
+    for k, (tool, names) in enumerate(labels):
+        # below the labels of the poses before it that lie near: the slide's two ends
+        below = sum(len(n) for p, n in labels[:k] if np.linalg.norm(tool - p) < 0.35)
+        ax.annotate(
+            "\n".join(names),
+            tool,
+            textcoords="offset points",
+            xytext=(-40, -14 - 9 * below),
+            va="top",
+            fontsize=7,
+            bbox={"fc": "white", "alpha": 0.7, "lw": 0, "pad": 1},
+        )
     ax.plot(*result.q[:, 1:3].T, "-", color=OBTAINED, lw=1.0, label="tool")
     ax.set_aspect("equal")
     ax.set_title("the push: the robot at the start of each phase", fontsize=10)
