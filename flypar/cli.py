@@ -1366,6 +1366,11 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a path that cannot be written (a folder, a file, no permission)
+        args.parser.print_usage(sys.stderr)
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"flypar {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -321,3 +321,10 @@ def test_the_limits_report_says_what_it_did_not_search():
 
     lines = SquareLimits(1.05, 1.62, 1.31, None, 3.0, 1.0, searched_fastest_planned=False).lines()
     assert "planned not searched (--quick)" in lines[1] and "planned 1.620 kg" in lines[0]
+
+
+def test_a_rotor_margin_that_leaves_no_force_is_refused_before_the_search():
+    from flypar.studies.limits import square_limits
+
+    with pytest.raises(flypar.InputError, match="rotor_margin = 20 N leaves no force"):
+        square_limits(rotor_margin=20.0)

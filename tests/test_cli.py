@@ -53,3 +53,22 @@ def test_load_robot_reads_a_params_file_and_names_a_missing_one(tmp_path):
     assert flypar.load_robot(str(params)).params.effector_mass == 0.3
     with pytest.raises(flypar.ParameterError, match="cannot be read"):
         flypar.load_robot(tmp_path / "missing.toml")
+
+
+def test_an_output_path_that_cannot_be_written_exits_2_with_usage(tmp_path, capsys):
+    folder = tmp_path / "a folder"
+    folder.mkdir()
+    assert main(["urdf", "--out", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: flypar urdf") and "Is a directory" in err
+
+
+def test_replay_names_a_missing_folder_and_a_broken_summary(tmp_path, capsys):
+    assert main(["replay", str(tmp_path / "nothing")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    run = tmp_path / "run"
+    assert main(["stabilise", "--duration", "0.05", "--out", str(run), "--no-replay"]) == 0
+    assert "a hold's summary covers its last 1 s" in capsys.readouterr().out
+    (run / "summary.json").write_text("{ not json")
+    assert main(["replay", str(run)]) == 2
+    assert "is not a run's summary (not JSON" in capsys.readouterr().err

@@ -275,3 +275,24 @@ def test_a_step_after_the_end_is_refused_and_the_result_kept(engine):
     assert np.array_equal(again.q, kept.q) and again.summary["diverged"] == kept.summary["diverged"]
     env.reset(seed=1)
     assert env.step(np.zeros(8))[4]["tick"] == 10
+
+
+def test_bad_actions_are_named_in_the_single_and_the_vector_environment():
+    from flypar.envs.vector import FlyparVectorEnv
+
+    env = FlyparEnv()
+    env.reset(seed=0)
+    with pytest.raises(flypar.InputError, match="8 finite residuals added to the cascade's"):
+        env.step("hi")
+    with pytest.raises(flypar.InputError, match="8 finite rotor forces"):
+        rotor = FlyparEnv(action="rotor_forces")
+        rotor.reset(seed=0)
+        rotor.step(np.full(8, np.nan))
+    vector = FlyparVectorEnv(2)
+    vector.reset(seed=0)
+    actions = np.zeros((2, 8))
+    actions[1, 3] = np.nan
+    with pytest.raises(flypar.InputError, match="robot 1's rotor 3 is nan"):
+        vector.step(actions)
+    with pytest.raises(flypar.InputError, match="draws no frames"):
+        FlyparVectorEnv(2, render_mode="rgb_array")

@@ -345,6 +345,9 @@ def test_bad_attitude_or_rates_are_refused():
     nan = Setpoint("rates", np.array([1.0, 0, 0, 0]), np.array([0.0, np.nan, 0]), 20.0, np.zeros(3))
     with pytest.raises(InputError, match="body_rates"):
         fm.attitude_target_fields(nan)
+    ignored = Setpoint("attitude", np.array([1.0, 0, 0, 0]), np.full(3, np.nan), 20.0, np.zeros(3))
+    with pytest.raises(InputError, match="body_rates"):  # a failed controller, whatever level
+        fm.attitude_target_fields(ignored)
 
 
 # --- pymavlink --------------------------------------------------------------------------

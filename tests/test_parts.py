@@ -246,3 +246,32 @@ def test_a_trajectory_of_the_docs_shape_needs_no_base_class_and_a_bad_one_is_nam
         flypar.Run(flypar.Follow(Duck(shape=(3,)))).loop()
     with pytest.raises(flypar.InputError, match="Duck.evaluate gives a q_p that is not finite"):
         flypar.Run(flypar.Follow(Duck(bad_time=1.5))).loop()
+
+
+class Failing:
+    """A controller of one's own whose step fails at its third tick."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def step(self, t, q9, v9, reference):
+        self.calls += 1
+        if self.calls == 3:
+            return 1 / 0
+        return flypar.hover_equilibrium(flypar.load_robot(), START_Q_P).rotor_forces
+
+
+class WrongSignature:
+    def step(self, t):
+        return np.zeros(8)
+
+
+def test_a_controller_of_ones_own_that_fails_is_named_with_the_time():
+    with pytest.raises(
+        flypar.SimulationError,
+        match=r"t = 0\.0020 s: the controller of one's own "
+        r"\(Failing\.step\) raised ZeroDivisionError",
+    ):
+        flypar.simulate("stabilise", duration=0.01, controller=Failing())
+    with pytest.raises(flypar.InputError, match=r"WrongSignature\.step\(t\) cannot be called"):
+        flypar.simulate("stabilise", duration=0.01, controller=WrongSignature())

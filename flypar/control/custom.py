@@ -9,10 +9,12 @@ Pinocchio's terms at the estimated state).
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import InputError
+from ..errors import FlyparError, InputError, SimulationError
 from ..robot.allocation import Mixer
 from ..robot.dynamics import tick_terms
 from ..robot.robot import Robot
@@ -23,6 +25,21 @@ from .cascade import ControlOutput, model_acceleration
 def is_custom(controller: object) -> bool:
     """Whether ``controller`` is a controller of one's own (not flypar's settings)."""
     return controller is not None and callable(getattr(controller, "step", None))
+
+
+def _check_signature(controller: object) -> None:
+    """Refuse, before the run, a ``step`` that cannot take ``(t, q9, v9, reference)``."""
+    try:
+        signature = inspect.signature(controller.step)
+    except (TypeError, ValueError):  # a builtin without one: leave it to the first tick
+        return
+    try:
+        signature.bind(0.0, np.zeros(9), np.zeros(9), (np.zeros(4),) * 3)
+    except TypeError as exc:
+        raise InputError(
+            f"{type(controller).__name__}.step{signature} cannot be called as "
+            f"step(t, q9, v9, reference) ({exc}): see flypar.control.controller_template"
+        ) from None
 
 
 class CustomController:
@@ -44,6 +61,7 @@ class CustomController:
                 "a controller of one's own needs a step(t, q9, v9, reference) method returning "
                 f"8 rotor forces (see flypar.control.controller_template), got {controller!r}"
             )
+        _check_signature(controller)
         self.robot, self.controller, self.dt = robot, controller, dt
         self.mixer = Mixer(robot.params)
         self.settings = None
@@ -75,6 +93,14 @@ class CustomController:
             forces = as_vector(forces, 8, "the controller's rotor forces").copy()
         except InputError as exc:
             raise InputError(f"at t = {t:.3f} s: {exc}") from None
+        except FlyparError:
+            raise
+        except Exception as exc:  # the user's code failed: say where, keep its traceback
+            raise SimulationError(
+                f"the controller of one's own ({type(self.controller).__name__}.step) raised "
+                f"{type(exc).__name__}: {exc}",
+                t,
+            ) from exc
         self._terms = tick_terms(self.robot, q9, v9)
         self._tool_force = None if tool_force is None else as_vector(tool_force, 3, "tool_force")
         wrench = self.mixer.wrenches(forces)

@@ -383,7 +383,7 @@ def attitude_target_fields(
     InputError
         At the ``"torque"`` level (no SET_ATTITUDE_TARGET form: PX4's ROS 2 offboard
         interface takes it), at an unknown level, on an attitude that is not a unit
-        quaternion, on NaN or infinite body rates (at ``"rates"``) or thrust, or a
+        quaternion, on NaN or infinite body rates (at either level) or thrust, or a
         ``world_to_ned`` that is not a rotation.
     ParameterError
         On ids or a time that do not fit their MAVLink integer types.
@@ -406,7 +406,9 @@ def attitude_target_fields(
         raise ParameterError("thrust_curve", thrust_curve, "must be a ThrustCurve")
     type_mask = TYPE_MASKS[level]
     q = ned_frd_attitude(setpoint.attitude, world_to_ned)
-    rates = np.zeros(3) if type_mask & _BODY_RATES_IGNORE else frd_body_rates(setpoint.body_rates)
+    rates = frd_body_rates(setpoint.body_rates)  # checked at every level: NaN is a failure
+    if type_mask & _BODY_RATES_IGNORE:
+        rates = np.zeros(3)
     return {
         "time_boot_ms": _uint("time_boot_ms", time_boot_ms, 32),
         "target_system": _uint("target_system", target_system, 8),

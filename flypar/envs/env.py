@@ -7,10 +7,11 @@ otherwise on the Python loop around the engine's parts (the MuJoCo plant,
 ``engine="python"``, a controller or disturbance of one's own).
 
 Action (8,), N, drone 1's rotors 1–4 then drone 2's:
-    ``action="residual"`` (default): added to the cascade's rotor forces (within
-    ±``residual_limit``); all zeros is the cascade itself, and the episode's log is then
-    :func:`flypar.simulate`'s, bit for bit. ``action="rotor_forces"``: the rotor forces
-    themselves, within the rotor limits.
+    ``action="residual"`` (default): added to the cascade's rotor forces (a residual
+    beyond ±``residual_limit`` is clipped to it); all zeros is the cascade itself, and the
+    episode's log is then :func:`flypar.simulate`'s, bit for bit.
+    ``action="rotor_forces"``: the rotor forces themselves; beyond the rotor limits the
+    rotors clip them, as they clip the cascade's (the reward counts the clipped rotors).
 Observation: what the controller sees, never the plant's truth: the estimated q9 and
     dq9/dt (9 + 9), the reference q_p^d, dq_p^d/dt, d²q_p^d/dt² (4 + 4 + 4), and for the
     push the normal force the controller sees and the desired one (N): 30 or 32 values.
@@ -157,9 +158,13 @@ class FlyparEnv(gymnasium.Env):
     def step(self, action):
         if self._episode is None:
             raise InputError("the environment has no episode yet: call reset() first")
-        u = np.asarray(action, dtype=float)
-        if u.shape != (8,) or not math.isfinite(u.sum()):  # NaN and inf propagate to the sum
-            raise InputError(f"an action is 8 finite rotor forces (N), got {action!r}")
+        try:
+            u = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            u = None
+        if u is None or u.shape != (8,) or not math.isfinite(u.sum()):  # NaN, inf: the sum
+            what = "residuals added to the cascade's " if self.action_kind == "residual" else ""
+            raise InputError(f"an action is 8 finite {what}rotor forces (N), got {action!r}")
         run = self._episode
         if run.over:
             raise SimulationError(

@@ -50,10 +50,16 @@ class FlyparVectorEnv(VectorEnv):
         hold: int = 1,
         residual_limit: float = 2.0,
         threads: int | None = None,
+        render_mode: str | None = None,
         **simulate_options,
     ) -> None:
         if isinstance(num_envs, bool) or not (isinstance(num_envs, int) and num_envs >= 1):
             raise InputError(f"num_envs must be a positive number of robots, got {num_envs!r}")
+        if render_mode is not None:
+            raise InputError(
+                "the vector environment draws no frames (render_mode=None): render one robot "
+                "with flypar.envs.FlyparEnv(render_mode='rgb_array')"
+            )
         check_options(simulate_options)
         check_action_options(action, hold, residual_limit)
         self.threads = int(threads or os.cpu_count() or 1)
@@ -114,10 +120,18 @@ class FlyparVectorEnv(VectorEnv):
         """Every robot's ``hold`` periods in one kernel call; the ended ones are reset."""
         if self._episodes[0] is None:
             raise InputError("the environment has no episode yet: call reset() first")
-        u = np.ascontiguousarray(actions, dtype=float)
-        if u.shape != (self.num_envs, 8) or not np.all(np.isfinite(u)):
+        try:
+            u = np.ascontiguousarray(actions, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"actions are ({self.num_envs}, 8) numbers, got {actions!r}") from None
+        if u.shape != (self.num_envs, 8):
             raise InputError(
-                f"actions are ({self.num_envs}, 8) finite rotor forces (N), got shape {u.shape}"
+                f"actions are ({self.num_envs}, 8) rotor forces (N), got shape {u.shape}"
+            )
+        if not np.all(np.isfinite(u)):
+            bad = np.argwhere(~np.isfinite(u))[0]
+            raise InputError(
+                f"actions must be finite: robot {bad[0]}'s rotor {bad[1]} is {u[tuple(bad)]}"
             )
         active = ~self._ended
         self._rewards[:] = 0.0

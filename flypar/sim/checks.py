@@ -316,8 +316,12 @@ def summary_window(
     elif moves(trajectory):
         full = (trajectory.start, trajectory.end)
         reason = "the trajectory's motion"
+    elif duration <= HOLD_WINDOW:  # a hold shorter than its window: all of it
+        return (0.0, duration), (
+            f"the whole run (a hold's summary covers its last {HOLD_WINDOW:g} s; it is shorter)"
+        )
     else:
-        full = (max(0.0, duration - HOLD_WINDOW), duration)
+        full = (duration - HOLD_WINDOW, duration)
         reason = f"the last {HOLD_WINDOW:g} s of a hold"
     start, end = full[0], min(full[1], duration)
     if end - start < MIN_WINDOW - 1e-9:

@@ -194,7 +194,7 @@ def _failure_cause(result: Result, reason: str) -> dict:
             "worst": worst,
             **smallest,
             "message": (
-                f"the rotor limits gave out: from {t[episode[0]]:.3f} s the cascade asked "
+                f"the rotor limits gave out: from {t[episode[0]]:.3f} s the controller asked "
                 f"for forces beyond {limits} on {episode.size} ticks, worst {worst['rotor']} "
                 f"commanded {worst['commanded_N']:.1f} N at {worst['time_s']:.3f} s"
             ),

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 from ..control.rolls import reversals_of, worst_reversal
 from ..control.trajectory import SQUARE_START, square
-from ..errors import FlyparError
+from ..errors import FlyparError, InputError
 from ..planning import DemandEvaluator, PlanLimits, plan
 from ..robot.model import default_configuration
 from ..robot.params import RobotParams
@@ -117,6 +117,13 @@ def square_limits(
     (s) to ``tolerance[1]``. ``planned_fastest`` False skips the slowest search (a plan with
     mid-edge bumps per step). ``progress``, if given, receives a line per step."""
     params = RobotParams() if params is None else params
+    half_range = 0.5 * (params.rotor_force_max - params.rotor_force_min)
+    if not (0.0 <= rotor_margin < half_range):
+        raise InputError(
+            f"rotor_margin = {rotor_margin:g} N leaves no force within the rotors' "
+            f"[{params.rotor_force_min:g}, {params.rotor_force_max:g}] N: it must be at least 0 "
+            f"and below {half_range:g} N"
+        )
     limits = PlanLimits(rotor_margin=rotor_margin)
 
     def told(question: str, unit: str, flies: Callable[[float], bool]):

@@ -185,17 +185,25 @@ def load_run(folder, params=None) -> RunLog:
 
     folder = Path(folder)
     log_path = folder / "log.npz"
+    if not folder.is_dir():
+        raise InputError(f"{folder} is not a folder: give the --out folder of a run")
     if not log_path.is_file():
         raise InputError(f"{folder} holds no run: there is no {log_path.name} in it")
     try:
-        log = np.load(log_path)
+        log = np.load(log_path)  # arrays only: a pickled object is refused
         arrays = {name: log[name] for name in ("t", "q", "q_p_desired", "thrusts")}
     except (OSError, ValueError, KeyError) as exc:
-        raise InputError(f"{log_path} is not a flypar run log: {exc}") from exc
+        raise InputError(
+            f"{log_path} is not a flypar run log (it does not read as one: "
+            f"{type(exc).__name__}); run the simulation again to rewrite it"
+        ) from exc
     summary = {}
     summary_path = folder / "summary.json"
     if summary_path.is_file():
-        summary = json.loads(summary_path.read_text())
+        try:
+            summary = json.loads(summary_path.read_text())
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise InputError(f"{summary_path} is not a run's summary (not JSON: {exc})") from exc
     if params is None:
         recorded = summary.get("params")
         params = RobotParams(**_tuples(recorded)) if recorded else RobotParams()
