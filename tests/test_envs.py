@@ -228,13 +228,14 @@ def test_several_robots_in_one_kernel_call_are_each_the_single_environment():
                 and rewards[i] == r
                 and (term, trunc) == (terminated[i], truncated[i])
             )
-    obs, rewards, terminated, truncated, _ = vector.step(np.zeros((3, 8)))
-    assert truncated.all() and not terminated.any()
+    obs, rewards, terminated, truncated, info = vector.step(np.zeros((3, 8)))
+    assert truncated.all() and not terminated.any() and info["_result"].all()
     for i, env in enumerate(singles):
         assert env.step(np.zeros(8))[3]
         assert np.array_equal(vector.result(i).q, env.unwrapped.result().q)
-    obs, rewards, _, truncated, _ = vector.step(np.zeros((3, 8)))  # the next-step autoreset
-    assert not truncated.any() and np.all(rewards == 0.0)
+        assert np.array_equal(info["result"][i].q, env.unwrapped.result().q)  # delivered
+    obs, rewards, _, truncated, info = vector.step(np.zeros((3, 8)))  # the next-step autoreset
+    assert not truncated.any() and np.all(rewards == 0.0) and info == {}
     assert np.allclose(obs[:, 2], 1.5, atol=1e-3) and vector._k.tolist() == [0, 0, 0]
 
 

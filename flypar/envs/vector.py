@@ -38,6 +38,10 @@ class FlyparVectorEnv(VectorEnv):
         every part compiled).
     threads : int, optional
         OpenMP threads the robots are shared among (default: the machine's cores).
+
+    The step at which robot ``i``'s episode ends (terminated or truncated) gives its
+    :class:`flypar.Result` in ``info["result"][i]`` (``info["_result"]`` masks the robots
+    that ended, Gymnasium's convention for vector infos); the next step resets it.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -155,14 +159,19 @@ class FlyparVectorEnv(VectorEnv):
         for i in np.flatnonzero(active):
             self._episodes[i].k = int(self._k[i])
         self._ended = self._terminated | self._truncated
-        for i in np.flatnonzero(self._ended):
-            self._episodes[i].sync()
+        info = {}
+        if self._ended.any():  # each ended episode's result, before the next step resets it
+            results = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(self._ended):
+                self._episodes[i].sync()
+                results[i] = self._episodes[i].result()
+            info = {"result": results, "_result": self._ended.copy()}
         return (
             self._observations.copy(),
             self._rewards.copy(),
             self._terminated.copy(),
             self._truncated.copy(),
-            {},
+            info,
         )
 
     def result(self, i: int):
