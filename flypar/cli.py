@@ -479,18 +479,31 @@ def _cmd_limits(args: argparse.Namespace) -> int:
 
 
 def _serve(run) -> None:
-    """Serve ``run``'s animation on a live Meshcat server until Ctrl-C."""
+    """Serve ``run``'s animation on a live Meshcat server until Ctrl-C or SIGTERM; then
+    stop the server that Meshcat started (a SIGTERM reaches this process alone, and its
+    server would outlive it, holding port 7000)."""
+    import signal
     import time
 
     from .viz.replay import serve
 
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
     viewer = serve(run)
     print(f"serving the run's animation at {viewer.url()} (Ctrl-C to stop)", flush=True)
+    previous = signal.signal(signal.SIGTERM, stop)
     try:
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         print("stopped")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        server = getattr(getattr(viewer, "window", None), "server_proc", None)
+        if server is not None and server.poll() is None:
+            server.terminate()
+            server.wait(timeout=5.0)
 
 
 def _cmd_mjcf(args: argparse.Namespace) -> int:

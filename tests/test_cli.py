@@ -72,3 +72,36 @@ def test_replay_names_a_missing_folder_and_a_broken_summary(tmp_path, capsys):
     (run / "summary.json").write_text("{ not json")
     assert main(["replay", str(run)]) == 2
     assert "is not a run's summary (not JSON" in capsys.readouterr().err
+
+
+def test_serving_stops_meshcats_server_when_it_ends(monkeypatch, capsys):
+    """SIGTERM reaches flypar alone: the server Meshcat started must not outlive it."""
+    import time
+    import types
+
+    import flypar.viz.replay
+    from flypar.cli import _serve
+
+    class Server:
+        terminated = False
+
+        def poll(self):
+            return 0 if self.terminated else None
+
+        def terminate(self):
+            self.terminated = True
+
+        def wait(self, timeout):
+            return 0
+
+    server = Server()
+    viewer = types.SimpleNamespace(url=lambda: "http://127.0.0.1:7000/static/", window=None)
+    viewer.window = types.SimpleNamespace(server_proc=server)
+    monkeypatch.setattr(flypar.viz.replay, "serve", lambda run: viewer)
+
+    def interrupted(seconds):
+        raise KeyboardInterrupt  # what the SIGTERM handler raises, as Ctrl-C does
+
+    monkeypatch.setattr(time, "sleep", interrupted)
+    _serve(run=None)
+    assert server.terminated and "stopped" in capsys.readouterr().out
