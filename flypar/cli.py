@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from .errors import FlyparError, InputError
-from .sim.options import MAX_DURATION, SQUARE_START, SQUARE_TAIL
+from .sim.options import LONGEST_EDGE, MAX_DURATION
 
 
 def _add_params(parser: argparse.ArgumentParser) -> None:
@@ -106,9 +106,8 @@ _positive = _bounded(float, 0.0, False, "a positive number")
 _duration = _bounded(
     float, 0.0, False, f"a positive number of seconds, at most {MAX_DURATION:g}", MAX_DURATION
 )
-_LONGEST_EDGE = (MAX_DURATION - SQUARE_START - SQUARE_TAIL) / 4  # the square within an hour
 _edge_time = _bounded(
-    float, 0.0, False, f"a positive number of seconds, at most {_LONGEST_EDGE:g}", _LONGEST_EDGE
+    float, 0.0, False, f"a positive number of seconds, at most {LONGEST_EDGE:g}", LONGEST_EDGE
 )
 _seed = _bounded(int, 0, True, "a non-negative integer")
 _non_negative = _bounded(float, 0.0, True, "a non-negative number")

@@ -47,6 +47,7 @@ from .control.cascade import (
 )
 from .control.estimator import EstimatorSettings, StateEstimator
 from .control.filters import butterworth_sections
+from .control.rolls import python_chain_forces
 from .errors import EngineError, InputError, SimulationError, SingularityError
 from .robot.allocation import Mixer, Saturation
 from .robot.dynamics import total_mass
@@ -132,6 +133,14 @@ def compiled_chain_forces(robot: Robot):
         return out
 
     return chain_forces
+
+
+def default_chain_forces(robot: Robot):
+    """Eq. (11)'s F along a reference (:data:`flypar.control.rolls.ChainForces`) for the
+    checks and the exact rolls before a run, which both engines then read: the kernel's
+    where it is built (the Python reference's equals it, tests/test_agility.py, and takes
+    0.5 ms a sample: 6 s for the default square), else the reference's."""
+    return (compiled_chain_forces if available() else python_chain_forces)(robot)
 
 
 def _mixer(mixer: Mixer):

@@ -209,3 +209,16 @@ class RobotParams(TomlSettings):
     def offsets(self) -> tuple[float, float]:
         """Signed joint-to-CoM offsets (d_1, d_2) = (+d, −d) of docs/model.md (m)."""
         return self.joint_offset, -self.joint_offset
+
+
+def resolve_params(params: RobotParams | str | Path | None, name: str = "params") -> RobotParams:
+    """``params`` as a :class:`RobotParams`: itself, read from a TOML file path
+    (:meth:`RobotParams.load`), or the defaults for ``None``; anything else is refused as
+    the parameter ``name``."""
+    if params is None:
+        return RobotParams()
+    if isinstance(params, RobotParams):
+        return params
+    if isinstance(params, (str, Path)):
+        return RobotParams.load(params)
+    raise ParameterError(name, params, "must be a RobotParams, a TOML file path or None")

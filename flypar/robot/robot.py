@@ -13,12 +13,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ..errors import ModelMismatchError, ParameterError, ResourceError
+from ..errors import ModelMismatchError, ResourceError
 from . import dynamics as _dynamics
 from . import kinematics as _kinematics
 from .dynamics import FullDynamics
 from .model import RobotModel, model_difference
-from .params import RobotParams
+from .params import RobotParams, resolve_params
 from .urdf import urdf_string
 
 
@@ -106,12 +106,7 @@ def load_robot(
     ModelMismatchError
         If the file ``urdf`` is not the robot of ``params`` (names the first difference).
     """
-    if isinstance(params, (str, Path)):  # a TOML file, as simulate(params=...) takes
-        params = RobotParams.load(params)
-    elif params is None:
-        params = RobotParams()
-    elif not isinstance(params, RobotParams):
-        raise ParameterError("params", params, "must be a RobotParams, a TOML file path or None")
+    params = resolve_params(params)  # a TOML file path too, as simulate(params=...) takes
     text = urdf_string(params)
     expected = pin.buildModelFromXML(text)
     if urdf is None:

@@ -95,15 +95,18 @@ def check_duration(value: float) -> float:
     return seconds
 
 
-def check_edge_time(t_e: float, edges: int = 4) -> float:
-    """``t_e`` if it is a positive edge time (s) whose square of ``edges`` edges, after its
-    3 s of stabilisation and before its 1 s tail, lasts at most :data:`MAX_DURATION`."""
+#: The longest edge time (s) of the square: its 3 s of stabilisation, 4 edges and 1 s tail
+#: within :data:`MAX_DURATION` (899 s).
+LONGEST_EDGE = (MAX_DURATION - SQUARE_START - SQUARE_TAIL) / 4
+
+
+def check_edge_time(t_e: float) -> float:
+    """``t_e`` if it is a positive edge time (s) of at most :data:`LONGEST_EDGE`."""
     seconds = check_seconds("t_e", t_e)
-    longest = (MAX_DURATION - SQUARE_START - SQUARE_TAIL) / edges
-    if seconds > longest:
+    if seconds > LONGEST_EDGE:
         raise InputError(
-            f"t_e = {t_e!r} s makes a run of {SQUARE_START + edges * seconds + SQUARE_TAIL:g} s: "
-            f"an edge may last at most {longest:g} s (the run at most {MAX_DURATION:g} s)"
+            f"t_e = {t_e!r} s makes a run of {SQUARE_START + 4 * seconds + SQUARE_TAIL:g} s: "
+            f"an edge may last at most {LONGEST_EDGE:g} s (the run at most {MAX_DURATION:g} s)"
         )
     return seconds
 

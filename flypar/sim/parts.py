@@ -39,7 +39,7 @@ from ..control.estimator import EstimatorSettings, StateEstimator
 from ..control.interaction import PushPlan, PushTask, push_wall
 from ..control.offboard import OFFBOARD_STD_FLOOR, Drones, Offboard, OffboardController
 from ..control.presets import reconfiguration_estimator
-from ..control.rolls import python_chain_forces, roll_table
+from ..control.rolls import roll_table
 from ..control.trajectory import SQUARE_START, Trajectory, hold, square
 from ..control.trajectory_template import moves
 from ..engine import (
@@ -48,9 +48,8 @@ from ..engine import (
     CompiledEstimator,
     CompiledPlant,
     check_engine,
-    compiled_chain_forces,
+    default_chain_forces,
 )
-from ..engine import available as engine_available  # the kernel is built (pre-run tables)
 from ..errors import InputError
 from ..planning.crossing import (
     TILTED_FLIP,
@@ -63,7 +62,7 @@ from ..planning.crossing import (
 )
 from ..robot.dynamics import tick_terms
 from ..robot.model import Q_P, default_configuration
-from ..robot.params import RobotParams
+from ..robot.params import RobotParams, resolve_params
 from ..robot.robot import Robot, load_robot
 from ..world.contact import Wall, check_walls
 from ..world.disturbances import Disturbances, drone_wind
@@ -96,15 +95,7 @@ from .options import (
     check_seconds,
     check_seed,
 )
-from .result import Result, _resolve_params
-
-
-def chain_forces(robot: Robot):
-    """Eq. (11)'s F along a reference (:data:`flypar.control.rolls.ChainForces`) for the
-    checks and the exact rolls before a run, which both engines then read: the kernel's
-    where it is built (the Python reference's equals it, tests/test_agility.py, and takes
-    0.5 ms a sample: 6 s for the default square), else the reference's."""
-    return (compiled_chain_forces if engine_available() else python_chain_forces)(robot)
+from .result import Result
 
 
 # -- what flies, and how it is controlled ------------------------------------------------
@@ -167,7 +158,7 @@ class Vehicle:
 
     def load(self) -> Robot:
         """The controller's model, loaded into Pinocchio."""
-        return self.robot if self.robot is not None else load_robot(_resolve_params(self.params))
+        return self.robot if self.robot is not None else load_robot(resolve_params(self.params))
 
 
 # -- what the world does to it -----------------------------------------------------------
@@ -217,7 +208,7 @@ class World:
         """The plant's robot: ``model`` itself unless :attr:`params` differ from its."""
         if self.params is None:
             return model
-        params = _resolve_params(self.params, "plant_params")
+        params = resolve_params(self.params, "plant_params")
         return model if params == model.params else load_robot(params)
 
     def force_function(self):
@@ -569,7 +560,7 @@ class Run:
         horizon = trajectory.end if push_task is not None else options.duration
         check_trajectory(robot, trajectory, horizon, start_q_p)
         if push_task is None:
-            check_rolls(robot, trajectory, self._chain_forces(robot))
+            check_rolls(robot, trajectory, default_chain_forces(robot))
         poses = np.vstack([start_q_p, key_poses(trajectory, horizon)])
         check_flyable(robot, poses)
         if plant_robot is not robot:
@@ -582,16 +573,13 @@ class Run:
             else:
                 check_clearance(robot, planned_poses(trajectory, options.duration), walls)
 
-    def _chain_forces(self, robot):
-        return chain_forces(robot)
-
     def _rolls(self, robot, controller, trajectory, n: int, dt: float):
         """The reference's exact rolls at every tick (n + 1, 6) for a cascade whose attitude
         feedforward is ``"exact"``, else None."""
         settings = getattr(controller, "settings", None)
         if getattr(settings, "attitude_feedforward", None) != "exact":
             return None
-        return roll_table(robot, trajectory, n, dt, self._chain_forces(robot))
+        return roll_table(robot, trajectory, n, dt, default_chain_forces(robot))
 
     def _tables(self, robot, controller, trajectory, n: int, dt: float):
         """The exact rolls (:meth:`_rolls`) and the crossing table (:meth:`_crossing`)."""

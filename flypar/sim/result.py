@@ -10,9 +10,6 @@ from pathlib import Path
 import numpy as np
 
 from ..control.trajectory import Trajectory
-from ..errors import (
-    ParameterError,
-)
 from ..robot.params import RobotParams
 from .checks import (
     summary_window,
@@ -150,16 +147,6 @@ class Result:
 
             paths["replay"] = write_replay(self, out / "replay.html")
         return paths
-
-
-def _resolve_params(params: RobotParams | str | Path | None, name: str = "params") -> RobotParams:
-    if params is None:
-        return RobotParams()
-    if isinstance(params, RobotParams):
-        return params
-    if isinstance(params, (str, Path)):
-        return RobotParams.load(params)
-    raise ParameterError(name, params, "must be a RobotParams, a TOML file path or None")
 
 
 def parameter_differences(model: RobotParams, plant: RobotParams) -> dict:

@@ -709,15 +709,15 @@ def _check_square(t_e: float, params: RobotParams | None) -> None:
     hour's, or one whose rolls have no exact solution for the controller's model (the
     refusal of ``flypar square``, docs/agility.md)."""
     from ..control.trajectory import SQUARE_START, square
+    from ..engine import default_chain_forces
     from ..robot.model import Q_P, default_configuration
     from ..robot.robot import load_robot
     from ..sim.checks import check_rolls
     from ..sim.options import check_edge_time
-    from ..sim.parts import chain_forces
 
     robot = load_robot(params)
     trajectory = square(default_configuration()[list(Q_P)], check_edge_time(t_e), SQUARE_START)
-    check_rolls(robot, trajectory, chain_forces(robot))
+    check_rolls(robot, trajectory, default_chain_forces(robot))
 
 
 def _runs_writer(folder: Path | None, config: dict, resume: bool):
