@@ -357,7 +357,11 @@ def test_the_ceiling_push_equals_the_reference():
 
 
 def test_a_push_that_finds_no_wall_stops_as_in_the_reference():
-    """A pad too soft to push back 0.1 N within the approach: "no contact", on both engines."""
+    """A pad too soft to push back 0.1 N: the wall is found (the tool within 1 cm of its
+    face), but no touch follows within the touch's time limit: "no contact", on both
+    engines, at the same tick."""
+    from flypar.control.interaction import TOUCH_TIME_LIMIT
+
     wall = flypar.control.interaction.push_wall(stiffness=0.5)
     errors = []
     for name in ("compiled", "python"):
@@ -366,6 +370,9 @@ def test_a_push_that_finds_no_wall_stops_as_in_the_reference():
         errors.append(caught.value)
     assert errors[0].reason == errors[1].reason == "no_contact"
     assert str(errors[0]) == str(errors[1])
+    found = errors[0].result.phases["found"]
+    assert f"the wall was found at t = {found:.3f} s" in str(errors[0])
+    assert errors[0].time == pytest.approx(found + TOUCH_TIME_LIMIT, abs=2e-3)
 
 
 def test_a_divergence_is_reported_as_by_the_reference():

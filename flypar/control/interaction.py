@@ -53,6 +53,9 @@ ESTIMATED_FORCE_THRESHOLD = 1.0
 CONTACT_TOLERANCE = 1e-2
 #: Speed (m/s) at which the tool moves in from there until it touches.
 TOUCH_SPEED = 3e-3
+#: How long (s) the tool may move in from the wall's being found before the run is refused
+#: as contactless: twice what crossing :data:`CONTACT_TOLERANCE` at :data:`TOUCH_SPEED` takes.
+TOUCH_TIME_LIMIT = 2.0 * CONTACT_TOLERANCE / TOUCH_SPEED
 
 
 def push_wall(stiffness: float = 1000.0, damping: float = 10.0, friction: float = 0.3) -> Wall:
@@ -379,12 +382,29 @@ class PushTask:
         return "end" in self.phases and t >= self.phases["end"] + self.plan.tail - 1e-9
 
     def contact_missed(self, t: float) -> bool:
-        """Whether the approach went ``approach_limit`` beyond the face without a touch."""
+        """Whether the approach went ``approach_limit`` beyond the face without finding it,
+        or the tool, the wall found, has not touched it within :data:`TOUCH_TIME_LIMIT`."""
         p = self.plan
         if self.touch is not None or t < self.approach_start:
             return False
+        if self.found is not None:
+            return t - self.found > TOUCH_TIME_LIMIT
         travelled = p.approach_speed * (t - self.approach_start)
         return travelled > p.standoff + p.approach_limit
+
+    def missed_message(self) -> str:
+        """What :meth:`contact_missed` found, in words."""
+        return missed_message(self.plan.approach_limit, self.found)
+
+
+def missed_message(approach_limit: float, found: float | None) -> str:
+    """Why a push found no contact: ``found`` (s) is when the wall was found, or None."""
+    if found is None:
+        return f"no contact found {approach_limit:g} m beyond the wall's face"
+    return (
+        f"the wall was found at t = {found:.3f} s, within {CONTACT_TOLERANCE * 1e3:g} mm, but "
+        f"the tool did not touch it in the {TOUCH_TIME_LIMIT:.3g} s that followed"
+    )
 
 
 __all__ = [

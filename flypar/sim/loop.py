@@ -15,7 +15,7 @@ from ..control.cascade import (
     ContactReference,
 )
 from ..control.estimator import StateEstimator
-from ..control.interaction import PushTask
+from ..control.interaction import PushTask, missed_message
 from ..control.offboard import Drones, OffboardController
 from ..control.trajectory import Trajectory
 from ..engine import (
@@ -352,11 +352,7 @@ class SimulationLoop:
         if task is None:
             return None, None
         if task.contact_missed(t):
-            return None, (
-                k,
-                f"no contact found {task.plan.approach_limit:g} m beyond the wall's face",
-                "no_contact",
-            )
+            return None, (k, task.missed_message(), "no_contact")
         seen = loop.tool_force_estimate if F_seen is None else F_seen
         normal_force = float(seen @ task.wall.n)
         desired, rate, acceleration, force, touch, speed, steady = task.reference(
@@ -600,9 +596,9 @@ def _kernel_task(task: PushTask):
 
 def _failure(rows: int, reason: str, message: str, value: float, options) -> tuple:
     """The failure tuple of a kernel's stop, its message as the reference writes it."""
-    if reason == "no_contact":
-        limit = options.push.approach_limit
-        message = f"no contact found {limit:g} m beyond the wall's face"
+    if reason == "no_contact":  # value: when the wall was found (NaN: not found)
+        found = None if np.isnan(value) else value
+        message = missed_message(options.push.approach_limit, found)
     elif reason == "tracking_error":
         message = f"effector error {value:.3f} m exceeds the bound {options.divergence_bound:g} m"
     elif reason == "singularity":  # value: q21

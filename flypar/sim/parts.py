@@ -36,7 +36,7 @@ from ..control.cascade import CascadeController, ControllerSettings, Gains
 from ..control.crossing import crossing_table
 from ..control.custom import CustomController, is_custom
 from ..control.estimator import EstimatorSettings, StateEstimator
-from ..control.interaction import PushPlan, PushTask, push_wall
+from ..control.interaction import TOUCH_TIME_LIMIT, PushPlan, PushTask, push_wall
 from ..control.offboard import OFFBOARD_STD_FLOOR, Drones, Offboard, OffboardController
 from ..control.presets import reconfiguration_estimator
 from ..control.rolls import roll_table
@@ -407,10 +407,13 @@ class Push(Task):
         return reconfiguration_estimator()
 
     def planned_duration(self, trajectory=None) -> float:
-        """The longest the run may take (s): it ends after the plan's tail."""
+        """The longest the run may take (s): the plan's, with the contact found ``approach_limit``
+        beyond the face and touched :data:`~flypar.control.interaction.TOUCH_TIME_LIMIT` later
+        (it ends after the plan's tail)."""
         if self.duration is not None:
             return float(self.duration)
-        return self.plan.nominal_duration() + self.plan.approach_limit / self.plan.approach_speed
+        spare = self.plan.approach_limit / self.plan.approach_speed + TOUCH_TIME_LIMIT
+        return self.plan.nominal_duration() + spare
 
 
 # -- the run -------------------------------------------------------------------------------

@@ -134,6 +134,7 @@ bool PushTask::finished(double t) const {
 
 bool PushTask::contact_missed(double t) const {
   if (touched_ || t < approach_start_) return false;
+  if (found_) return t - phases_.found > TOUCH_TIME_LIMIT;
   const double travelled = plan_.approach_speed * (t - approach_start_);
   return travelled > plan_.standoff + plan_.approach_limit;
 }

@@ -11,11 +11,12 @@
 namespace flypar {
 
 // flypar.control.interaction.CONTACT_FORCE_THRESHOLD, ESTIMATED_FORCE_THRESHOLD, CONTACT_TOLERANCE,
-// TOUCH_SPEED
+// TOUCH_SPEED, TOUCH_TIME_LIMIT
 constexpr double CONTACT_FORCE_THRESHOLD = 0.1;
 constexpr double ESTIMATED_FORCE_THRESHOLD = 1.0;
 constexpr double CONTACT_TOLERANCE = 1e-2;
 constexpr double TOUCH_SPEED = 3e-3;
+constexpr double TOUCH_TIME_LIMIT = 2.0 * CONTACT_TOLERANCE / TOUCH_SPEED;
 
 // flypar.control.trajectory.smooth_step: s, s', s'' of the degree-9 rest-to-rest profile.
 void smooth_step(double tau, double& s, double& ds, double& dds);

@@ -136,7 +136,7 @@ bool Loop::tick(int k) {
     }
     if (task_ != nullptr) {
       if (task_->contact_missed(t)) {
-        failure_ = LoopFailure{k, "no_contact", "", 0.0};
+        failure_ = LoopFailure{k, "no_contact", "", task_->phases().found};  // NaN: not found
         return false;
       }
       const Vec3& seen = tool_force != nullptr ? F_seen : tool_force_estimate_;
