@@ -209,6 +209,7 @@ def controller_config(robot: Robot, settings: ControllerSettings, mixer: Mixer |
         i.impedance_stiffness,
         i.impedance_damping,
     )
+    config.tare_weight = i.tare_weight(s.dt)
     return config
 
 

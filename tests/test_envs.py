@@ -188,7 +188,7 @@ def test_the_kernels_episode_is_the_python_loops(scenario):
     """The same policy (residuals held over several periods) on the kernel's episode and on
     the Python loop around the same compiled parts: the same observations, rewards, ends."""
     rng = np.random.default_rng(5)
-    hold = 7 if scenario == "square" else 50  # the push: into the press (from 8.76 s)
+    hold = 7 if scenario == "square" else 50  # the push: into the press (from 8.85 s)
     options = {"duration": 0.6} if scenario == "square" else {}
     kernel_loop = flypar.build_loop(scenario, seed=3, **options)
     python_loop = flypar.build_loop(scenario, seed=3, stepwise=True, **options)

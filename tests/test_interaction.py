@@ -13,6 +13,7 @@ import flypar
 from flypar.cli import main
 from flypar.control.interaction import PushPlan, push_wall
 from flypar.robot.capability import force_capability
+from flypar.robot.model import default_configuration
 from flypar.world.contact import FRICTION_VELOCITY, Wall, robot_clearance
 
 #: The paper's cascade: eq. (25)'s rolls and their filtered derivatives (§5.1), which the
@@ -206,11 +207,44 @@ def test_the_push_completes_from_1_to_5_newtons(force):
     assert s["normal_force_error_N"]["rms"] <= 0.1 * force + 0.1
 
 
-def test_a_stiff_wall_neither_chatters_nor_loses_contact():
+def test_a_stiff_wall_does_not_chatter_and_rebounds_at_most_once_at_the_touch():
+    """On 5000 N/m the tool's 2.2 kg ring at 48 rad/s: the touch at 3 mm/s rebounds off the
+    pad half a period (65 ms) later, before the press can build up through the rolls. In 11
+    of seeds 0–13 that one rebound leaves the face for a tick (docs/control.md); nothing
+    after it does."""
     result = flypar.simulate("push", environment=[push_wall(stiffness=5000.0)], push=SHORT)
     s = result.summary
-    assert s["contact_losses"]["count"] == 0
+    losses = s["contact_losses"]
+    assert losses["count"] <= 1
+    half_period = math.pi * math.sqrt(2.2 / 5000.0)
+    for t in losses["times_s"]:
+        assert t - s["first_touch_s"] < 1.5 * half_period
     assert s["normal_force_error_N"]["rms"] <= 0.4
+
+
+def test_the_model_s_own_error_along_the_normal_is_tared_not_taken_for_the_wall(robot):
+    """The disturbance estimate's normal part at the tool while the tool flies free is the
+    model's error (a robot heavier than its model, on a ceiling), not the wall's: without a
+    force sensor it is not taken for a contact force, and it stays cancelled."""
+    from flypar.control.cascade import CascadeController, ContactReference, InteractionSettings
+    from flypar.robot.model import Q_P
+
+    q9, v9 = default_configuration(), np.zeros(9)
+    q_p = q9[list(Q_P)]
+    b = np.zeros(9)
+    b[2] = -0.05  # the tool falls 0.05 m/s² faster than the model says
+    free = ContactReference(normal=np.array([0.0, 0.0, 1.0]), force_desired=0.0)
+    seen = {}
+    for tare_time in (0.0, 0.2):
+        settings = flypar.ControllerSettings(interaction=InteractionSettings(tare_time=tare_time))
+        cascade = CascadeController(robot, settings)
+        for _ in range(2000):  # 2 s in free flight, moving in
+            out = cascade.step(q9, v9, q_p, np.zeros(4), np.zeros(4), b, free)
+        seen[tare_time] = out.contact_force
+    weight_error = cascade.unexplained_tool_force(b)
+    assert weight_error[2] < -0.01
+    assert seen[0.0][2] == pytest.approx(weight_error[2], rel=1e-9)  # taken for the wall
+    assert abs(seen[0.2][2]) < 1e-6 * abs(weight_error[2])  # tared: e^-10 of it is left
 
 
 def test_a_tool_heavier_than_the_model_still_presses_right():
@@ -458,9 +492,9 @@ def test_a_slide_that_would_leave_the_face_is_refused(top):
     assert task.contact_point[2] == pytest.approx(1.5)
 
 
-@pytest.mark.parametrize("duration", [8.8, 9.0, 9.5])
+@pytest.mark.parametrize("duration", [8.9, 9.0, 9.5])
 def test_a_push_that_ends_before_the_slide_has_a_summary_of_the_whole_run(duration, tmp_path):
-    """Between the touch (8.76 s) and the slide (9.76 s) the slide's window is empty."""
+    """Between the touch (8.85 s) and the slide (9.85 s) the slide's window is empty."""
     result = flypar.simulate("push", duration=duration)
     s = result.summary
     assert s["window_s"] == [0.0, duration]
@@ -479,6 +513,6 @@ def test_a_push_that_diverges_before_the_slide_keeps_its_log_and_figures(tmp_pat
     err = capsys.readouterr().err
     assert "diverged" in err and "Traceback" not in err
     summary = json.loads((out / "summary.json").read_text())
-    assert 8.9 < summary["diverged"]["time_s"] < 9.76
+    assert 8.9 < summary["diverged"]["time_s"] < 9.85
     assert summary["window_s"][0] == 0.0
     assert (out / "push2_force.png").stat().st_size > 0 and (out / "log.npz").exists()

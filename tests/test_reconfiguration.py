@@ -301,6 +301,25 @@ def test_the_ceiling_push_flips_on_its_own_and_slides(robot):
         assert commands.min() > 1.0 and commands.max() < 11.0  # 1.35–1.68 N to 9.99 N
 
 
+@pytest.mark.parametrize("drones, tool", [(1.03, 0.9), (0.97, 1.1)])
+def test_the_ceiling_push_carries_a_robot_heavier_or_lighter_than_its_model(drones, tool):
+    """The plant's drones 3 % off the model's and the tool 10 % the other way: on a ceiling
+    the weight the model gets wrong lies along the wall's normal. The tare keeps it from
+    being taken for the ceiling's force, and cancelled (before it, the tool sagged away
+    from the ceiling and the run found no contact)."""
+    model = flypar.RobotParams()
+    plant = flypar.RobotParams(
+        drone_mass=drones * model.drone_mass, effector_mass=tool * model.effector_mass
+    )
+    result = flypar.simulate("ceiling", plant_params=plant)
+    s = result.summary
+    assert s["contact_losses"]["count"] == 0
+    assert s["normal_force_error_N"]["rms"] < 0.15  # 0.022–0.024 N
+    assert math.hypot(s["tangential_error_mm"]["rms"], s["lateral_x_mm"]["rms"]) < 2.0
+    commands = result.rotor_forces_commanded[result.t > 0.05]
+    assert commands.min() > 0.0 and commands.max() < 12.0
+
+
 def test_a_reconfiguration_quiets_the_chain_disturbance_estimate():
     """The flip and the ceiling push estimate the chain's disturbance at a quarter of the
     default rate: half the noise the robot feels from the estimate (which reaches the

@@ -46,6 +46,7 @@ engine (``flypar/cpp/control/cascade.cpp``), and the tests hold the two equal.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -155,6 +156,11 @@ class InteractionSettings:
     """K (N/m), impedance mode."""
     impedance_damping: float = 40.0
     """D (N·s/m), impedance mode."""
+    tare_time: float = 0.5
+    """Time constant (s) of the low-pass of the disturbance estimate whose normal part at
+    the tool, followed while the tool flies free and held from the touch on, is the model's
+    own error there (its weight, on a ceiling): cancelled through the contact (0: none, the
+    force loop alone)."""
 
     def __post_init__(self) -> None:
         if self.mode not in INTERACTION_MODES:
@@ -167,8 +173,14 @@ class InteractionSettings:
             "integral_limit",
             "impedance_stiffness",
             "impedance_damping",
+            "tare_time",
         ):
             check_non_negative(name, getattr(self, name))
+
+    def tare_weight(self, dt: float) -> float:
+        """The weight (–) of each tick's estimate in the tare's low-pass, sampled every
+        ``dt`` (s): ``1 − exp(−dt / tare_time)``; 0 without a tare."""
+        return 0.0 if self.tare_time == 0.0 else 1.0 - math.exp(-dt / self.tare_time)
 
 
 @dataclass(frozen=True)
@@ -348,6 +360,9 @@ class CascadeController:
         self._roll_rates = None  # the exact rolls' rates at this tick (attitude_feedforward)
         self._crossing = None  # [λ², f_p^d] at this tick of a planned crossing
         self._held_b = None  # b's chain part, held through a planned crossing
+        self._slow_b = None  # b low-passed over InteractionSettings.tare_time
+        self._tare_weight = s.interaction.tare_weight(s.dt)
+        self._tare = None  # the model's normal force error at the tool, held in contact (3,)
 
     def reset(self) -> None:
         """Forget the filters' history (the next tick starts them at rest)."""
@@ -355,6 +370,8 @@ class CascadeController:
         self._force_integral = 0.0
         self._in_contact = False
         self._held_b = None
+        self._slow_b = None
+        self._tare = None
         if self.rotor_lag is not None:
             self.rotor_lag.reset()
 
@@ -405,6 +422,8 @@ class CascadeController:
         if crossing is not None:
             crossing = as_vector(crossing, 5, "crossing")
             self._crossing = crossing if crossing[0] > 0.0 else None
+        if b is not None:
+            self._low_pass(b)
         if self._crossing is None:
             self._held_b = None
         elif b is not None:  # through the crossing the chain loop cancels b as it entered it
@@ -414,6 +433,7 @@ class CascadeController:
             b[self._q_p] = self._held_b
         if contact is None:
             self._in_contact = False
+            self._tare = None
             u_p, f_u, f, u_phi = self.chain_loop(terms, q9, v9, q_p_d, qd_p_d, qdd_p_d, b, F_inv)
         else:  # force/position control: the normal part of u_p and of the tool's force replaced
             u_p = self.chain_feedback(q9, v9, q_p_d, qd_p_d, qdd_p_d)
@@ -492,10 +512,13 @@ class CascadeController:
         wall, the one wanted across it; and the tool's (y, z) acceleration (2,),
         the position loop's along the wall, the force loop's across it.
 
-        Without a measured force, the normal force is the normal part of the
-        tool's unexplained force ``Λ b_tool`` and the friction is left in ``b``,
-        cancelled with the estimate's lag (docs/control.md: on a wall with friction
-        the slide then oscillates).
+        The tare is the normal part of ``Λ b_tool`` that is the model's own error, not
+        the wall's (the robot heavier than its model, on a ceiling): that of ``b``
+        low-passed over ``InteractionSettings.tare_time``, followed until the touch and
+        held from it. It is cancelled; the rest of the normal part is left to the force
+        loop. Without a measured force, that rest is the normal force, and the friction is
+        left in ``b``, cancelled with the estimate's lag (docs/control.md: on a wall with
+        friction the slide then oscillates).
         """
         s = self.settings.interaction
         n = contact.normal
@@ -503,9 +526,16 @@ class CascadeController:
         # the normal part of the tool's unexplained force, Λ b_tool
         unexplained = np.zeros(3) if b is None else self.unexplained_tool_force(b, terms)
         unexplained = (unexplained @ n) * n
+        # the model's own error along n (the tare): b low-passed, followed while the tool
+        # flies free and held from the touch on; the rest is what the wall adds
+        if contact.touch is None or self._tare is None:
+            slow = self._slow_b
+            tare = np.zeros(3) if slow is None else self.unexplained_tool_force(slow, terms)
+            self._tare = (tare @ n) * n
+        unexplained = unexplained - self._tare
         F_seen = unexplained if F_measured is None else F_measured
-        if b is not None:  # b's normal part at the tool: regulated by the force loop, not cancelled
-            E_F = np.zeros(9)
+        if b is not None:  # b's normal part at the tool beyond the tare: regulated by the
+            E_F = np.zeros(9)  # force loop, not cancelled (the tare is)
             E_F[:3] = unexplained
             b = b - terms.solve_M(E_F)
         speed = float(v9[1:3] @ n_yz)  # of the tool towards the wall (m/s)
@@ -531,6 +561,15 @@ class CascadeController:
             u_normal = 0.0
         F_inv = F_seen - (F_seen @ n) * n - push * n
         return b, F_seen, F_inv, along + u_normal * n_yz
+
+    def _low_pass(self, b: np.ndarray) -> None:
+        """Fold ``b`` (9,) into its low-pass over ``tare_time`` (a first order, sampled at dt)."""
+        if self._tare_weight == 0.0:
+            self._slow_b = None
+        elif self._slow_b is None:
+            self._slow_b = b.copy()
+        else:
+            self._slow_b += self._tare_weight * (b - self._slow_b)
 
     def unexplained_tool_force(self, b: np.ndarray, terms=None) -> np.ndarray:
         """Λ b_tool (3,) (N): the force at the tool that would explain ``b``'s tool part,

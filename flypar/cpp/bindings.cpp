@@ -256,7 +256,8 @@ NB_MODULE(_kernel, m) {
       .def_rw("force_integral", &ControllerConfig::force_integral)
       .def_rw("integral_limit", &ControllerConfig::integral_limit)
       .def_rw("impedance_stiffness", &ControllerConfig::impedance_stiffness)
-      .def_rw("impedance_damping", &ControllerConfig::impedance_damping);
+      .def_rw("impedance_damping", &ControllerConfig::impedance_damping)
+      .def_rw("tare_weight", &ControllerConfig::tare_weight);
 
   nb::class_<ContactReference>(m, "ContactReference")
       .def(nb::init<>())

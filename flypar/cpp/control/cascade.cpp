@@ -18,6 +18,7 @@ void Cascade::reset() {
   force_integral_ = 0.0;
   in_contact_ = false;
   holding_b_ = false;
+  has_slow_b_ = has_tare_ = false;
   lag_.reset();
 }
 
@@ -30,6 +31,7 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
   crossing_ = crossing != nullptr && (*crossing)[0] > 0.0 ? crossing : nullptr;
   Vec9 b_store = b_in == nullptr ? Vec9::Zero() : *b_in;
   Vec9* b = b_in == nullptr ? nullptr : &b_store;
+  if (b_in != nullptr) low_pass(*b_in);
   if (crossing_ == nullptr) {
     holding_b_ = false;
   } else if (b != nullptr) {  // through the crossing the chain loop cancels b as it entered it
@@ -47,6 +49,7 @@ void Cascade::step(const Vec9& q9, const Vec9& v9, const Vec4& q_p_d, const Vec4
   out.u_p = chain_feedback(q9, v9, q_p_d, qd_p_d, qdd_p_d);  // eq. (21)
   if (contact == nullptr) {
     in_contact_ = false;
+    has_tare_ = false;
   } else {  // force/position control: the normal part of u_p and of the tool's force replaced
     interaction(q9, v9, out.u_p.head<2>(), b, tool_force, *contact, out.contact_force,
                 F_inv_store);
@@ -160,8 +163,16 @@ void Cascade::interaction(const Vec9& q9, const Vec9& v9, Eigen::Ref<Vec2> u_too
   // the normal part of the tool's unexplained force, Λ b_tool
   Vec3 unexplained = b == nullptr ? Vec3::Zero() : unexplained_tool_force(*b, terms_);
   unexplained = unexplained.dot(n) * n;
+  // the model's own error along n (the tare): b low-passed, followed while the tool flies
+  // free and held from the touch on; the rest is what the wall adds
+  if (!contact.touched || !has_tare_) {
+    const Vec3 tare = has_slow_b_ ? unexplained_tool_force(slow_b_, terms_) : Vec3::Zero();
+    tare_ = tare.dot(n) * n;
+    has_tare_ = true;
+  }
+  unexplained -= tare_;
   F_seen = F_measured == nullptr ? unexplained : *F_measured;
-  if (b != nullptr) {  // b's normal part at the tool: regulated by the force loop
+  if (b != nullptr) {  // b's normal part beyond the tare: regulated by the force loop
     Vec9 E_F = Vec9::Zero();
     E_F.head<3>() = unexplained;
     *b -= terms_.M_llt.solve(E_F);
@@ -193,6 +204,17 @@ void Cascade::interaction(const Vec9& q9, const Vec9& v9, Eigen::Ref<Vec2> u_too
   }
   F_inv = F_seen - F_seen.dot(n) * n - push * n;
   u_tool = along + u_normal * n_yz;
+}
+
+void Cascade::low_pass(const Vec9& b) {
+  if (config_.tare_weight == 0.0) {
+    has_slow_b_ = false;
+  } else if (!has_slow_b_) {
+    slow_b_ = b;
+    has_slow_b_ = true;
+  } else {
+    slow_b_ += config_.tare_weight * (b - slow_b_);
+  }
 }
 
 Vec3 Cascade::unexplained_tool_force(const Vec9& b, const TickTerms& terms) const {

@@ -35,6 +35,7 @@ struct ControllerConfig {
   bool impedance = false;
   double normal_damping = 3.0, admittance = 5e-3, force_gain = 0.0, force_integral = 1.5;
   double integral_limit = 10.0, impedance_stiffness = 100.0, impedance_damping = 40.0;
+  double tare_weight = 0.0;  // InteractionSettings.tare_weight(dt); 0: no tare
 };
 
 // flypar.control.ContactReference
@@ -118,6 +119,7 @@ class Cascade {
                    const Vec3* F_measured, const ContactReference& contact, Vec3& F_seen,
                    Vec3& F_inv);
   Vec3 unexplained_tool_force(const Vec9& b, const TickTerms& terms) const;
+  void low_pass(const Vec9& b);  // CascadeController._low_pass
   double lateral_loop(const Vec9& q9, const Vec2& f, const Vec9* b) const;
   Vec9 prediction(const Vec8& rotor_forces, const Vec3* F);
   // CascadeController.pitch_derivatives: d/dt, d²/dt² of u_θ from the CoM's model
@@ -140,6 +142,9 @@ class Cascade {
   Vec4 held_b_ = Vec4::Zero();
   double force_integral_ = 0.0;
   bool in_contact_ = false;
+  bool has_slow_b_ = false, has_tare_ = false;
+  Vec9 slow_b_ = Vec9::Zero();  // b low-passed over InteractionSettings.tare_time
+  Vec3 tare_ = Vec3::Zero();    // the model's normal force error at the tool, held in contact
   bool has_tool_force_ = false;
   Vec3 tool_force_ = Vec3::Zero();
 };
