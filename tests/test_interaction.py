@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -245,6 +246,21 @@ def test_the_model_s_own_error_along_the_normal_is_tared_not_taken_for_the_wall(
     assert weight_error[2] < -0.01
     assert seen[0.0][2] == pytest.approx(weight_error[2], rel=1e-9)  # taken for the wall
     assert abs(seen[0.2][2]) < 1e-6 * abs(weight_error[2])  # tared: e^-10 of it is left
+
+
+def test_an_interaction_setting_of_ones_own_is_checked_and_recorded():
+    """A push's controller settings of one's own: a malformed ``interaction`` is refused by
+    name, and a tare time other than the default is in the summary."""
+    with pytest.raises(flypar.ParameterError, match="must be a flypar.InteractionSettings"):
+        flypar.ControllerSettings(interaction={"tare_time": 0.0})
+    with pytest.raises(flypar.ParameterError, match="tare_time"):
+        flypar.InteractionSettings(tare_time=-1.0)
+    own = replace(
+        flypar.Push().default_controller(), interaction=flypar.InteractionSettings(tare_time=0.0)
+    )
+    result = flypar.simulate("push", controller=own, duration=1.0)
+    differs = result.summary["controller_differs"]
+    assert differs == {"interaction.tare_time": 0.0, "keep_torques": True}
 
 
 def test_a_tool_heavier_than_the_model_still_presses_right():

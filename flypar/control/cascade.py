@@ -264,6 +264,10 @@ class ControllerSettings:
     value is 0.18 |sin q21| m for the default robot)."""
 
     def __post_init__(self) -> None:
+        for name, kind in (("gains", Gains), ("interaction", InteractionSettings)):
+            value = getattr(self, name)
+            if not isinstance(value, kind):
+                raise ParameterError(name, value, f"must be a flypar.{kind.__name__}")
         check_non_negative("rotor_response_time", self.rotor_response_time)
         check_positive("crossing_band", self.crossing_band)
         check_positive("crossing_damping", self.crossing_damping)

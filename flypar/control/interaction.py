@@ -402,8 +402,10 @@ def missed_message(approach_limit: float, found: float | None) -> str:
     if found is None:
         return f"no contact found {approach_limit:g} m beyond the wall's face"
     return (
-        f"the wall was found at t = {found:.3f} s, within {CONTACT_TOLERANCE * 1e3:g} mm, but "
-        f"the tool did not touch it in the {TOUCH_TIME_LIMIT:.3g} s that followed"
+        f"the wall was found at t = {found:.3f} s (the tool's estimate within "
+        f"{CONTACT_TOLERANCE * 1e3:g} mm of its face), but no touch followed in the "
+        f"{TOUCH_TIME_LIMIT:.3g} s after: the normal force the controller sees never passed "
+        "the touch's threshold"
     )
 
 

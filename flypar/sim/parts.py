@@ -728,20 +728,20 @@ def offboard_controller(
 
 def settings_differences(settings: ControllerSettings | None, estimator: EstimatorSettings) -> dict:
     """The controller's and the estimator's settings that differ from the defaults, by name
-    (``perturbation_compensation`` and the disturbance estimation's switch are the summary's
-    own keys; the interaction's settings, the push's)."""
+    (``perturbation_compensation``, the disturbance estimation's switch and the interaction's
+    mode are the summary's own keys)."""
     differs = {}
     if settings is not None:
         default = ControllerSettings()
         for f in fields(ControllerSettings):
             value, base = getattr(settings, f.name), getattr(default, f.name)
-            if f.name == "gains":
+            if f.name in ("gains", "interaction"):
                 differs |= {
-                    f"gains.{g.name}": getattr(value, g.name)
-                    for g in fields(Gains)
-                    if getattr(value, g.name) != getattr(base, g.name)
+                    f"{f.name}.{g.name}": getattr(value, g.name)
+                    for g in fields(value)
+                    if g.name != "mode" and getattr(value, g.name) != getattr(base, g.name)
                 }
-            elif f.name not in ("perturbation_compensation", "interaction") and value != base:
+            elif f.name != "perturbation_compensation" and value != base:
                 differs[f.name] = value
     default = EstimatorSettings()
     for f in fields(EstimatorSettings):
