@@ -89,9 +89,11 @@ def ceiling_wall(
     )
 
 
-def faces_down(wall: Wall) -> bool:
-    """Whether the tool pushes up on ``wall`` (a ceiling: its normal points down)."""
-    return float(wall.n[2]) < -0.5
+def faces_down(normal) -> bool:
+    """Whether a face of unit outward ``normal`` (3,) looks down: a ceiling, which the tool
+    pushes up on (a :class:`~flypar.world.contact.Wall`'s ``n``, or a summary's recorded
+    ``normal``)."""
+    return float(normal[2]) < -0.5
 
 
 def ceiling_plan(force: float = 2.0) -> PushPlan:

@@ -269,7 +269,7 @@ def _task(o: SimpleNamespace) -> Task:
         if o.trajectory is not None:
             raise InputError("the push scenario plans its own motion: give push=, not trajectory=")
         walls = check_walls(o.environment)
-        ceiling = bool(walls) and faces_down(walls[0])  # the tool must be above the drones
+        ceiling = bool(walls) and faces_down(walls[0].n)  # the tool must be above the drones
         plan = o.push or (ceiling_plan() if ceiling else PushPlan())
         if o.force is not None:
             plan = replace(plan, force=o.force)

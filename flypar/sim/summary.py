@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from ..control.interaction import CONTACT_FORCE_THRESHOLD
+from ..control.interaction import CONTACT_FORCE_THRESHOLD, faces_down
 from ..robot.capability import yaw_moment_range
 from ..robot.kinematics import SINGULARITY_THRESHOLD
 from ..robot.params import RobotParams
@@ -392,7 +392,7 @@ def _header(summary: dict) -> list[str]:
     """The table's first lines: the window, and what differs from the defaults."""
     walls = summary.get("environment") or []
     name = summary["scenario"]
-    if name == "push" and walls and walls[0]["normal"][2] < -0.5:  # a face looking down
+    if name == "push" and walls and faces_down(walls[0]["normal"]):
         name = "push on a ceiling"
     lines = [
         f"{name} (window {round(summary['window_s'][0], 3):g}–"
